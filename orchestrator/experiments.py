@@ -1,0 +1,144 @@
+"""Training and measuring policies in-process, on batches of independent worlds."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from agent_worker.learners import Olpomdp, TabularPolicy, UniformRandom
+from agent_worker.params import PolicyTables
+from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
+from world_service.engine import CubeWorld
+from world_service.rules import Rules
+
+from .inprocess import BatchedRun, learner_seeds
+from .progress import Progress
+from .stats import Interval, mean_interval
+
+DEFAULT_ALPHA = 0.01
+DEFAULT_BETA = 0.9
+
+
+def alternating_colours(n: int) -> list[int]:
+    """Half of each colour: ids 0, 2, 4... yellow, 1, 3, 5... blue."""
+    return [i % 2 for i in range(n)]
+
+
+@dataclass(frozen=True)
+class Population:
+    """A batch of random-placement worlds of one size and roster."""
+
+    width: int = 8
+    height: int = 8
+    agents: int = 2
+    cubes: int = 2
+    batch: int = 64
+    seed: int = 0
+    """World b of the batch runs with seed `seed + b`."""
+    rules: Rules = field(default_factory=Rules)
+
+    def world(self) -> CubeWorld:
+        if self.agents < 1 or self.cubes < 0 or self.batch < 1:
+            raise ValueError("need at least one agent, no negative cube count and a batch of at least one")
+        if self.cubes > (self.width - 2) * (self.height - 2) or self.agents + self.cubes > self.width * self.height:
+            raise ValueError(f"{self.agents} agents and {self.cubes} cubes do not fit a {self.width}x{self.height} grid")
+        seeds = self.seed + np.arange(self.batch, dtype=np.uint64)
+        return CubeWorld(
+            self.width, self.height, seeds, alternating_colours(self.agents), alternating_colours(self.cubes), self.rules
+        )
+
+
+@dataclass
+class Curve:
+    """Efficiency (fusions per 1000 ticks) per window of ticks, over the batch."""
+
+    window: int
+    ticks: list[int] = field(default_factory=list)
+    efficiency: list[Interval] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {"window": self.window, "ticks": self.ticks, "efficiency": [e.as_dict() for e in self.efficiency]}
+
+
+@dataclass
+class TrainResult:
+    tables: PolicyTables
+    curve: Curve
+
+
+def train(
+    population: Population,
+    ticks: int,
+    try_ticks: int = 100,
+    alpha: float = DEFAULT_ALPHA,
+    beta: float = DEFAULT_BETA,
+    window: int = 1000,
+    start_tables: PolicyTables | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """OLPOMDP in every agent of every world, tries of `try_ticks` from random placement."""
+    if ticks < 1 or try_ticks < 1 or window < 1:
+        raise ValueError("ticks, try_ticks and window must be positive")
+    world = population.world()
+    n = world.batch * world.n_agents
+    if start_tables is None:
+        theta = np.zeros((n, N_REDUCED_OBSERVATIONS, N_ACTIONS))
+    else:
+        theta = start_tables.for_roster(world.agent_colour, world.batch).reshape(n, N_REDUCED_OBSERVATIONS, N_ACTIONS)
+    learner = Olpomdp(theta, *learner_seeds(world), alpha=alpha, beta=beta)
+    run = BatchedRun(world, learner)
+    curve = Curve(window)
+    counted = np.zeros(world.batch, dtype=np.int64)
+    elapsed = 0
+    meter = Progress("train", ticks, progress)
+
+    def record(fusions: np.ndarray) -> None:
+        nonlocal elapsed
+        counted[:] += fusions
+        elapsed += 1
+        if elapsed % window == 0:
+            curve.ticks.append(elapsed)
+            curve.efficiency.append(mean_interval(counted * 1000.0 / window))
+            counted[:] = 0
+            meter.update(elapsed)
+
+    while elapsed < ticks:
+        run.run_try(min(try_ticks, ticks - elapsed), on_tick=record)
+    meter.close()
+    meta = {
+        "learned_by": "olpomdp",
+        "population": {k: v for k, v in asdict(population).items() if k != "rules"},
+        "rules": asdict(population.rules),
+        "ticks": ticks,
+        "try_ticks": try_ticks,
+        "alpha": alpha,
+        "beta": beta,
+    }
+    tables = PolicyTables(
+        learner.theta.reshape(world.batch, world.n_agents, N_REDUCED_OBSERVATIONS, N_ACTIONS), world.agent_colour, meta
+    )
+    return TrainResult(tables, curve)
+
+
+def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1000, progress: bool = True) -> Interval:
+    """Fixed policies (uniform random when `tables` is None): one series of `ticks` ticks
+    from a random placement per world of the batch; efficiency = fusions per 1000 ticks."""
+    world = population.world()
+    seeds, ids = learner_seeds(world)
+    if tables is None:
+        policy: TabularPolicy = UniformRandom(len(seeds), seeds, ids)
+    else:
+        theta = tables.for_roster(world.agent_colour, world.batch)
+        policy = TabularPolicy(theta.reshape(len(seeds), N_REDUCED_OBSERVATIONS, N_ACTIONS), seeds, ids)
+    meter = Progress("evaluate", ticks, progress)
+    done = 0
+
+    def count(_: np.ndarray) -> None:
+        nonlocal done
+        done += 1
+        meter.update(done)
+
+    fusions = BatchedRun(world, policy).run_try(ticks, on_tick=count)
+    meter.close()
+    return mean_interval(fusions * 1000.0 / ticks)

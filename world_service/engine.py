@@ -1,0 +1,335 @@
+"""The rules engine of spec section 2, batched over B independent worlds.
+
+All worlds of a batch share a size and a roster (agent ids and colours, cube ids and
+colours); positions, the tick's random draws and everything else are per world.  Each
+world b draws from its own seed only (see `protocol.draws`), so world b of a batch
+follows exactly the trajectory of a batch of one with that seed.
+
+The grid is stored flat with a ring of wall cells around it, so that a run of pushed
+objects always ends on an empty or a wall cell and needs no bounds checks.  Cell
+values: EMPTY, WALL, an agent id (>= 0), or CUBE_BASE + a cube id.
+
+Random draws, per world with seed s at tick t (the conventions every reimplementation
+must follow to reproduce a run, checked by the reference model in tests/):
+- fusion candidates are taken by increasing key(s, FUSION_ORDER, t, a) where a is the
+  candidate's west or north agent; the cubes of a fusion leave the grid west/north first;
+- agents move by increasing key(s, MOVE_ORDER, t, agent id);
+- a cube coming back takes the m-th empty inner cell in reading order, with
+  m = floor(uniform(key(s, RESPAWN, t, cube id)) * number of empty inner cells);
+- random placement puts cubes first (by id, on the m-th empty inner cell, stream
+  PLACE_CUBE), then agents (by id, on the m-th empty cell, stream PLACE_AGENT).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.draws import Stream, extend, key, uniform
+
+from .maps import Placement, WorldMap
+from .rules import ACTION_OFFSETS, Rules
+
+EMPTY = -1
+WALL = -2
+CUBE_BASE = 1 << 20
+NOT_ON_GRID = -1
+
+
+@dataclass(frozen=True)
+class TickResult:
+    """What one tick produced, per world: rewards per agent slot and fusions taken."""
+
+    rewards: np.ndarray  # (B, A) float64
+    fusions: np.ndarray  # (B,) int64
+
+
+class CubeWorld:
+    """B cube worlds of one size and roster, stepped together."""
+
+    def __init__(
+        self,
+        width: int,
+        height: int,
+        seeds,
+        agent_colours,
+        cube_colours,
+        rules: Rules = Rules(),
+    ) -> None:
+        if width < 3 or height < 3:
+            raise ValueError(f"the grid is {width}x{height}; it must be at least 3x3")
+        self.width, self.height, self.rules = width, height, rules
+        self.seeds = np.atleast_1d(np.asarray(seeds, dtype=np.uint64)).copy()
+        self.batch = len(self.seeds)
+        self.tick = 0
+        self.pw = width + 2  # padded width
+        n_cells = (width + 2) * (height + 2)
+        cell = np.arange(n_cells)
+        self.cell_x = cell % self.pw - 1
+        self.cell_y = cell // self.pw - 1
+        on_grid = (self.cell_x >= 0) & (self.cell_x < width) & (self.cell_y >= 0) & (self.cell_y < height)
+        self.inner = (self.cell_x >= 1) & (self.cell_x < width - 1) & (self.cell_y >= 1) & (self.cell_y < height - 1)
+        # Cells a cube may not enter: border cells and walls.
+        self.cube_blocked = ~self.inner
+        self.steps = np.array([dx + dy * self.pw for dx, dy in ACTION_OFFSETS], dtype=np.int64)
+        self._blank = np.where(on_grid, EMPTY, WALL).astype(np.int32)
+        self.grid = np.repeat(self._blank[None, :], self.batch, axis=0)
+        self.agent_colour = np.asarray(agent_colours, dtype=np.int8).reshape(-1).copy()
+        self.agent_present = np.ones(len(self.agent_colour), dtype=bool)
+        self.agent_cell = np.full((self.batch, len(self.agent_colour)), NOT_ON_GRID, dtype=np.int64)
+        self.cube_colour = np.asarray(cube_colours, dtype=np.int8).reshape(-1).copy()
+        n_cubes = len(self.cube_colour)
+        self.cube_cell = np.full((self.batch, n_cubes), NOT_ON_GRID, dtype=np.int64)
+        # When and in which order each off-grid cube left; it comes back at left_tick + delay.
+        self.cube_left_tick = np.zeros((self.batch, n_cubes), dtype=np.int64)
+        self.cube_left_rank = np.zeros((self.batch, n_cubes), dtype=np.int64)
+        self._rows = np.arange(self.batch)
+
+    # ----------------------------------------------------------------- set-up
+
+    @classmethod
+    def from_map(cls, world_map: WorldMap, seeds, rules: Rules = Rules()) -> "CubeWorld":
+        world = cls(
+            world_map.width,
+            world_map.height,
+            seeds,
+            [p.colour for p in world_map.agents],
+            [p.colour for p in world_map.cubes],
+            rules,
+        )
+        world.load_map(world_map)
+        return world
+
+    @property
+    def n_agents(self) -> int:
+        """Agent slots, present or not (ids are stable slot indices)."""
+        return len(self.agent_colour)
+
+    @property
+    def n_cubes(self) -> int:
+        return len(self.cube_colour)
+
+    def cell_of(self, x: int, y: int) -> int:
+        return (y + 1) * self.pw + (x + 1)
+
+    def load_map(self, world_map: WorldMap) -> None:
+        """Put every world of the batch in the map's situation (same roster, same size)."""
+        if (world_map.width, world_map.height) != (self.width, self.height):
+            raise ValueError(
+                f"map is {world_map.width}x{world_map.height}, the world {self.width}x{self.height}"
+            )
+        present_colours = self.agent_colour[self.agent_present]
+        if [p.colour for p in world_map.agents] != present_colours.tolist():
+            raise ValueError("the map's agents (reading order) do not match the world's agents by colour")
+        if [p.colour for p in world_map.cubes] != self.cube_colour.tolist():
+            raise ValueError("the map's cubes (reading order) do not match the world's cubes by colour")
+        self.grid[:] = self._blank
+        self.agent_cell[:] = NOT_ON_GRID
+        for agent, p in zip(np.flatnonzero(self.agent_present), world_map.agents):
+            self.agent_cell[:, agent] = self.cell_of(p.x, p.y)
+            self.grid[:, self.agent_cell[0, agent]] = agent
+        for cube, p in enumerate(world_map.cubes):
+            self.cube_cell[:, cube] = self.cell_of(p.x, p.y)
+            self.grid[:, self.cube_cell[0, cube]] = CUBE_BASE + cube
+
+    def place_randomly(self) -> None:
+        """Spec 5's random placement in every world: cubes first, then agents, all distinct."""
+        self.grid[:] = self._blank
+        self.agent_cell[:] = NOT_ON_GRID
+        self.cube_cell[:] = NOT_ON_GRID
+        cube_draws = key(self.seeds, Stream.PLACE_CUBE, self.tick)
+        for cube in range(self.n_cubes):
+            cell = self._pick_cells(self.inner & (self.grid == EMPTY), extend(cube_draws, cube))
+            self.cube_cell[:, cube] = cell
+            self.grid[self._rows, cell] = CUBE_BASE + cube
+        agent_draws = key(self.seeds, Stream.PLACE_AGENT, self.tick)
+        for agent in np.flatnonzero(self.agent_present):
+            cell = self._pick_cells(self.grid == EMPTY, extend(agent_draws, agent))
+            self.agent_cell[:, agent] = cell
+            self.grid[self._rows, cell] = agent
+
+    def add_agent(self, colour: int, cell: int | None = None) -> int:
+        """A new agent slot in every world, on `cell` or on a random empty cell; returns its id."""
+        agent = self.n_agents
+        if cell is None:
+            draws = extend(key(self.seeds, Stream.PLACE_AGENT, self.tick), agent)
+            cells = self._pick_cells(self.grid == EMPTY, draws)
+        else:
+            if not (self.grid[:, cell] == EMPTY).all():
+                raise ValueError(f"cell ({self.cell_x[cell]}, {self.cell_y[cell]}) is not empty")
+            cells = np.full(self.batch, cell, dtype=np.int64)
+        self.agent_colour = np.append(self.agent_colour, np.int8(colour))
+        self.agent_present = np.append(self.agent_present, True)
+        self.agent_cell = np.concatenate([self.agent_cell, cells[:, None]], axis=1)
+        self.grid[self._rows, cells] = agent
+        return agent
+
+    def remove_agent(self, agent: int) -> None:
+        """The agent leaves every world; its id is never reused."""
+        if not (0 <= agent < self.n_agents) or not self.agent_present[agent]:
+            raise ValueError(f"no agent {agent} in the world")
+        self.grid[self._rows, self.agent_cell[:, agent]] = EMPTY
+        self.agent_cell[:, agent] = NOT_ON_GRID
+        self.agent_present[agent] = False
+
+    def snapshot(self, b: int = 0) -> WorldMap:
+        """World b as a map: agents and cubes in id order (absent and off-grid ones left out)."""
+        def placed(cells, colours):
+            return tuple(
+                Placement(int(self.cell_x[c]), int(self.cell_y[c]), int(col))
+                for c, col in zip(cells, colours)
+                if c != NOT_ON_GRID
+            )
+
+        return WorldMap(
+            self.width,
+            self.height,
+            placed(self.agent_cell[b], self.agent_colour),
+            placed(self.cube_cell[b], self.cube_colour),
+        )
+
+    # ------------------------------------------------------------------ a tick
+
+    def step(self, actions: np.ndarray) -> TickResult:
+        """One tick of spec section 2 in every world; actions (B, A) are indices 0..3."""
+        actions = np.asarray(actions, dtype=np.int64).reshape(self.batch, self.n_agents)
+        rewards = np.zeros((self.batch, self.n_agents))
+        fused = np.zeros((self.batch, self.n_agents), dtype=bool)
+        fusions = self._fuse(actions, rewards, fused)
+        self._move(actions, fused)
+        self.tick += 1
+        self._respawn(self.tick - 1)
+        return TickResult(rewards, fusions)
+
+    def _fuse(self, actions: np.ndarray, rewards: np.ndarray, fused: np.ndarray) -> np.ndarray:
+        """Step 1: take fusion candidates in random order, drop those sharing a cube."""
+        fusions = np.zeros(self.batch, dtype=np.int64)
+        present = np.flatnonzero(self.agent_present)
+        if len(present) < 2 or self.n_cubes < 2:
+            return fusions
+        acts = actions[:, present]
+        cells = self.agent_cell[:, present]
+        # Each candidate is enumerated once, from its west or north agent (action E or S).
+        step = self.steps[acts]
+        last = self.grid.shape[1] - 1
+        v1 = np.take_along_axis(self.grid, cells + step, axis=1)
+        v2 = np.take_along_axis(self.grid, np.minimum(cells + 2 * step, last), axis=1)
+        v3 = np.take_along_axis(self.grid, np.minimum(cells + 3 * step, last), axis=1)
+        ok = ((acts == 1) | (acts == 2)) & (v1 >= CUBE_BASE) & (v2 >= CUBE_BASE) & (v3 >= 0) & (v3 < CUBE_BASE)
+        if not ok.any():
+            return fusions
+        c1 = np.where(ok, v1 - CUBE_BASE, 0)
+        c2 = np.where(ok, v2 - CUBE_BASE, 0)
+        a2 = np.where(ok, v3, 0)
+        ok &= self.cube_colour[c1] != self.cube_colour[c2]
+        ok &= np.take_along_axis(actions, a2, axis=1) == (acts + 2) % 4
+        if self.rules.fusion_needs_both_agent_colours:
+            ok &= self.agent_colour[a2] != self.agent_colour[present][None, :]
+        worlds, slots = np.nonzero(ok)
+        if len(worlds) == 0:
+            return fusions
+        order_keys = extend(key(self.seeds[worlds], Stream.FUSION_ORDER, self.tick), present[slots])
+        taken_rank = np.zeros(self.batch, dtype=np.int64)
+        used = np.zeros((self.batch, self.n_cubes), dtype=bool)
+        # Sort by world, then by key: each world's candidates in its random order.
+        for i in np.lexsort((order_keys, worlds)):
+            b, s = worlds[i], slots[i]
+            cube1, cube2 = c1[b, s], c2[b, s]
+            if used[b, cube1] or used[b, cube2]:
+                continue
+            used[b, cube1] = used[b, cube2] = True
+            for agent in (present[s], a2[b, s]):
+                rewards[b, agent] += self.rules.fusion_reward
+                fused[b, agent] = True
+            for cube in (cube1, cube2):
+                self.grid[b, self.cube_cell[b, cube]] = EMPTY
+                self.cube_cell[b, cube] = NOT_ON_GRID
+                self.cube_left_tick[b, cube] = self.tick
+                self.cube_left_rank[b, cube] = taken_rank[b]
+                taken_rank[b] += 1
+            fusions[b] += 1
+        return fusions
+
+    def _move(self, actions: np.ndarray, fused: np.ndarray) -> None:
+        """Step 2: the other agents act one at a time in a random order."""
+        present = np.flatnonzero(self.agent_present)
+        if len(present) == 0:
+            return
+        order_keys = extend(key(self.seeds, Stream.MOVE_ORDER, self.tick)[:, None], present[None, :])
+        order = present[np.argsort(order_keys, axis=1, kind="stable")]
+        rows = self._rows
+        grid = self.grid
+        for slot in range(order.shape[1]):
+            agent = order[:, slot]
+            acting = ~fused[rows, agent]
+            p = self.agent_cell[rows, agent]
+            step = self.steps[actions[rows, agent]]
+            # Scan the run of occupied cells from p + step; `bad` if a cube would reach a border.
+            run = np.zeros(self.batch, dtype=np.int64)
+            cur = p + step
+            alive = acting.copy()
+            bad = np.zeros(self.batch, dtype=bool)
+            while True:
+                v = grid[rows, cur]
+                alive &= v >= 0
+                if not alive.any():
+                    break
+                nxt = np.where(alive, cur + step, cur)
+                bad |= alive & (v >= CUBE_BASE) & self.cube_blocked[nxt]
+                run += alive
+                cur = nxt
+            # `cur` is now the cell just past the run (or p + step for non-acting worlds).
+            ok = acting & ~bad & (grid[rows, cur] == EMPTY)
+            if not ok.any():
+                continue
+            worlds = np.flatnonzero(ok)
+            self._shift(worlds, agent[worlds], p[worlds], step[worlds], run[worlds])
+
+    def _shift(self, worlds, agent, p, step, run) -> None:
+        """Move each run of objects one cell along `step`, farthest first, then the agent."""
+        grid = self.grid
+        for i in range(int(run.max(initial=0)), 0, -1):
+            sel = run >= i
+            b, src = worlds[sel], p[sel] + i * step[sel]
+            obj = grid[b, src]
+            grid[b, src + step[sel]] = obj
+            is_cube = obj >= CUBE_BASE
+            self.cube_cell[b[is_cube], obj[is_cube] - CUBE_BASE] += step[sel][is_cube]
+            self.agent_cell[b[~is_cube], obj[~is_cube]] += step[sel][~is_cube]
+        grid[worlds, p + step] = agent
+        grid[worlds, p] = EMPTY
+        self.agent_cell[worlds, agent] = p + step
+
+    def _respawn(self, tick: int) -> None:
+        """Step 3: due cubes come back on random empty inner cells, in the order they left."""
+        due = (self.cube_cell == NOT_ON_GRID) & (self.cube_left_tick + self.rules.respawn_delay <= tick)
+        if not due.any():
+            return
+        worlds = np.flatnonzero(due.any(axis=1))
+        order_of_leaving = self.cube_left_tick[worlds] * (2 * self.n_cubes) + self.cube_left_rank[worlds]
+        order_of_leaving = np.where(due[worlds], order_of_leaving, np.iinfo(np.int64).max)
+        queue = np.argsort(order_of_leaving, axis=1, kind="stable")
+        n_due = due[worlds].sum(axis=1)
+        draws = key(self.seeds[worlds], Stream.RESPAWN, tick)
+        for rank in range(int(n_due.max())):
+            sel = n_due > rank
+            b = worlds[sel]
+            cube = queue[sel, rank]
+            free = self.inner & (self.grid[b] == EMPTY)
+            has_room = free.any(axis=1)
+            if not has_room.all():  # no empty inner cell: this cube and the rest wait
+                n_due[np.flatnonzero(sel)[~has_room]] = 0
+                b, cube, free = b[has_room], cube[has_room], free[has_room]
+            cell = self._pick_cells(free, extend(draws[np.flatnonzero(sel)[has_room]], cube))
+            self.grid[b, cell] = CUBE_BASE + cube
+            self.cube_cell[b, cube] = cell
+
+    @staticmethod
+    def _pick_cells(free: np.ndarray, keys: np.ndarray) -> np.ndarray:
+        """Per row, the m-th True cell of `free` (reading order), m = floor(u * count)."""
+        count = free.sum(axis=1)
+        if (count == 0).any():
+            raise ValueError("no free cell left to place an object on")
+        m = (uniform(keys) * count).astype(np.int64)
+        return np.argmax(np.cumsum(free, axis=1) > m[:, None], axis=1)

@@ -1,0 +1,40 @@
+"""The options of the rules (spec section 2) and the fixed vocabulary of the world."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+YELLOW, BLUE = 0, 1
+COLOUR_NAMES = ("yellow", "blue")
+
+# Action indices, clockwise from north, and their (dx, dy) offsets (y grows southward).
+N, E, S, W = 0, 1, 2, 3
+ACTION_NAMES = ("N", "E", "S", "W")
+ACTION_OFFSETS = ((0, -1), (1, 0), (0, 1), (-1, 0))
+SECTOR_NAMES = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
+
+
+@dataclass(frozen=True)
+class Rules:
+    """The options of spec section 2; defaults are the spec's."""
+
+    fusion_needs_both_agent_colours: bool = True
+    """A fusion needs one yellow and one blue pushing agent; off, any two agents fuse."""
+    fusion_reward: float = 5.0
+    """Reward given to each of the two agents of a fusion."""
+    respawn_delay: int = 0
+    """Cubes that left the grid at tick t come back at the end of tick t + respawn_delay."""
+
+    def __post_init__(self) -> None:
+        if self.respawn_delay < 0:
+            raise ValueError(f"respawn_delay must be >= 0, got {self.respawn_delay}")
+
+
+def parse_action(name: str) -> int:
+    """'N', 'e', '2'... -> action index; a clear error on anything else."""
+    text = name.strip().upper()
+    if text in ACTION_NAMES:
+        return ACTION_NAMES.index(text)
+    if text in ("0", "1", "2", "3"):
+        return int(text)
+    raise ValueError(f"unknown action {name!r}: expected one of N, E, S, W")
