@@ -1,0 +1,131 @@
+"""OLPOMDP against its formula, and its gradient estimate against finite differences."""
+
+import numpy as np
+import pytest
+
+from agent_worker.learners import Olpomdp, TabularPolicy, UniformRandom, sample
+
+
+def softmax(x):
+    e = np.exp(x - x.max())
+    return e / e.sum()
+
+
+def test_sampling_is_inverse_cdf():
+    p = np.array([[0.25, 0.25, 0.25, 0.25]] * 5)
+    u = np.array([0.0, 0.2499, 0.25, 0.7, 0.9999])
+    assert sample(p, u).tolist() == [0, 0, 1, 2, 3]
+    assert sample(np.array([[0.0, 1.0, 0.0, 0.0]]), np.array([0.9999999])).tolist() == [1]
+
+
+def test_hand_worked_steps():
+    alpha, beta = 0.5, 0.5
+    learner = Olpomdp(np.zeros((1, 2, 2)), seeds=[3], agent_ids=[0], alpha=alpha, beta=beta)
+    learner.begin_try(0)
+    a0 = int(learner.act(np.array([0]), 0)[0])
+    learner.observe(np.array([0.0]))
+    z = np.zeros((2, 2))
+    z[0] = np.eye(2)[a0] - [0.5, 0.5]
+    assert np.allclose(learner.trace()[0], z)
+    assert np.allclose(learner.theta, 0.0)  # no reward, no change
+
+    a1 = int(learner.act(np.array([1]), 1)[0])
+    learner.observe(np.array([2.0]))
+    z = beta * z
+    z[1] += np.eye(2)[a1] - [0.5, 0.5]
+    theta = alpha * 2.0 * z
+    assert np.allclose(learner.trace()[0], z)
+    assert np.allclose(learner.theta[0], theta)
+    # e.g. a0 = 0, a1 = 1: theta = [[0.25, -0.25], [-0.5, 0.5]]
+
+    a2 = int(learner.act(np.array([0]), 2)[0])
+    pi = softmax(theta[0])
+    assert np.allclose(learner._pi[0], pi)
+    learner.observe(np.array([1.0]))
+    z = beta * z
+    z[0] += np.eye(2)[a2] - pi
+    theta = theta + alpha * 1.0 * z
+    assert np.allclose(learner.theta[0], theta)
+
+    learner.begin_try(3)  # a new try resets the trace
+    assert np.allclose(learner.trace(), 0.0)
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.3, 0.9, 0.999])
+def test_lazy_trace_equals_the_dense_formula_over_long_random_runs(beta):
+    rng = np.random.default_rng(int(beta * 1000))
+    n, n_obs, alpha = 5, 6, 0.1
+    learner = Olpomdp(rng.normal(size=(n, n_obs, 3)), np.arange(n), np.arange(n), alpha, beta)
+    theta = learner.theta.copy()
+    z = np.zeros_like(theta)
+    for tick in range(400):
+        if tick % 37 == 0:
+            learner.begin_try(tick)
+            z[:] = 0.0
+        obs = rng.integers(0, n_obs, n)
+        actions = learner.act(obs, tick)
+        rewards = rng.choice([0.0, 0.0, 0.0, 1.0, -2.0], n)
+        for i in range(n):
+            pi = softmax(theta[i, obs[i]])
+            z[i] *= beta
+            z[i, obs[i]] += np.eye(3)[actions[i]] - pi
+            theta[i] += alpha * rewards[i] * z[i]
+        learner.observe(rewards)
+        assert np.allclose(learner.theta, theta, atol=1e-9)
+    assert np.allclose(learner.trace(), z, atol=1e-9)
+
+
+def test_frozen_and_uniform_policies_do_not_learn_and_draw_as_expected():
+    many = TabularPolicy(np.repeat(np.log([[[0.7, 0.1, 0.1, 0.1]]]), 20000, 0), np.arange(20000), 0)
+    counts = np.bincount(many.act(np.zeros(20000, dtype=int), 5), minlength=4) / 20000
+    assert np.allclose(counts, [0.7, 0.1, 0.1, 0.1], atol=0.015)
+    many.observe(np.ones(20000))
+    assert np.allclose(many.theta, np.log([0.7, 0.1, 0.1, 0.1]))
+    uniform = UniformRandom(20000, np.arange(20000), 1)
+    counts = np.bincount(uniform.act(np.zeros(20000, dtype=int), 0), minlength=4) / 20000
+    assert np.allclose(counts, 0.25, atol=0.015)
+
+
+def test_draws_depend_only_on_seed_agent_and_tick():
+    theta = np.random.default_rng(0).normal(size=(6, 4, 4))
+    seeds, ids = np.array([1, 1, 2, 2, 3, 3]), np.array([0, 1, 0, 1, 0, 1])
+    together = TabularPolicy(theta, seeds, ids).act(np.array([0, 1, 2, 3, 0, 1]), 42)
+    alone = [TabularPolicy(theta[i:i + 1], seeds[i], ids[i]).act(np.array([[0, 1, 2, 3, 0, 1][i]]), 42)[0]
+             for i in range(6)]
+    assert together.tolist() == alone
+
+
+# A two-state chain; the agent sees the state. Reward 1 on entering state 1.
+# T[s, a, s'] : in 0, action 1 leads to 1 w.p. 0.9; in 1, action 1 leaves w.p. 0.7.
+T = np.array([[[0.9, 0.1], [0.1, 0.9]], [[0.3, 0.7], [0.7, 0.3]]])
+
+
+def average_reward(theta):
+    pi = np.array([softmax(theta[s]) for s in range(2)])
+    P = np.einsum("sa,sat->st", pi, T)
+    evals, evecs = np.linalg.eig(P.T)
+    d = np.real(evecs[:, np.argmin(abs(evals - 1))])
+    d /= d.sum()
+    return d[1]
+
+
+def test_gradient_estimate_agrees_with_finite_differences():
+    theta0 = np.array([[0.2, -0.1], [0.3, 0.0]])
+    fd = np.zeros_like(theta0)
+    for idx in np.ndindex(theta0.shape):
+        h = np.zeros_like(theta0)
+        h[idx] = 1e-5
+        fd[idx] = (average_reward(theta0 + h) - average_reward(theta0 - h)) / 2e-5
+
+    n, ticks, alpha, beta = 4000, 600, 1e-6, 0.95
+    rng = np.random.default_rng(1)
+    learner = Olpomdp(np.repeat(theta0[None], n, 0), np.arange(n), np.zeros(n), alpha, beta)
+    state = (rng.random(n) < average_reward(theta0)).astype(int)  # start near stationarity
+    learner.begin_try(0)
+    for tick in range(ticks):
+        a = learner.act(state, tick)
+        state = (rng.random(n) < T[state, a, 1]).astype(int)
+        learner.observe((state == 1).astype(float))
+    estimate = (learner.theta - theta0).mean(axis=0) / (alpha * ticks)
+    assert np.abs(estimate - fd).max() < 0.15 * np.abs(fd).max(), (estimate, fd)
+    assert np.sign(estimate[0, 1] - estimate[0, 0]) == np.sign(fd[0, 1] - fd[0, 0])

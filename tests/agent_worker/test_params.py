@@ -1,0 +1,78 @@
+"""Parameter files: round trip, atomic save, clear errors, copying to a larger roster."""
+
+import numpy as np
+import pytest
+
+from agent_worker.params import ParamsFileError, PolicyTables, load, save
+
+
+def tables(replicas=2, agents=2):
+    rng = np.random.default_rng(0)
+    return PolicyTables(rng.normal(size=(replicas, agents, 256, 4)), [0, 1] * (agents // 2), {"alpha": 0.3})
+
+
+def test_round_trip(tmp_path):
+    path = tmp_path / "p.npz"
+    save(path, tables())
+    loaded = load(path)
+    assert np.array_equal(loaded.theta, tables().theta)
+    assert loaded.colours.tolist() == [0, 1] and loaded.meta == {"alpha": 0.3}
+    assert [p.name for p in tmp_path.iterdir()] == ["p.npz"]  # no temporary file left behind
+
+
+def test_a_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
+    path = tmp_path / "p.npz"
+    save(path, tables())
+    import agent_worker.params as params
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(params.np, "savez", broken)
+    with pytest.raises(OSError):
+        save(path, tables(replicas=5))
+    assert load(path).theta.shape == (2, 2, 256, 4)
+    assert [p.name for p in tmp_path.iterdir()] == ["p.npz"]
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b"not a zip at all", "not a readable parameter file"),
+        (None, "no such file"),
+    ],
+)
+def test_unreadable_files(tmp_path, content, message):
+    path = tmp_path / "p.npz"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(ParamsFileError, match=message) as error:
+        load(path)
+    assert str(path) in str(error.value)
+
+
+def test_wrong_contents_are_named(tmp_path):
+    path = tmp_path / "p.npz"
+    np.savez(path, theta=np.zeros((1, 2, 256, 4)))
+    with pytest.raises(ParamsFileError, match="missing colours, format, meta, version"):
+        load(path)
+    np.savez(path, format="igrl-params", version=99, theta=np.zeros((1, 2, 256, 4)), colours=[0, 1], meta="{}")
+    with pytest.raises(ParamsFileError, match="version 99"):
+        load(path)
+    np.savez(path, format="igrl-params", version=1, theta=np.zeros((1, 2, 100, 4)), colours=[0, 1], meta="{}")
+    with pytest.raises(ParamsFileError, match=r"shape \(replicas, agents, 256, 4\)"):
+        load(path)
+    np.savez(path, format="igrl-params", version=1, theta=np.full((1, 2, 256, 4), np.nan), colours=[0, 1], meta="{}")
+    with pytest.raises(ParamsFileError, match="non-finite"):
+        load(path)
+
+
+def test_copies_to_a_larger_roster_go_by_colour_and_replica():
+    t = tables(replicas=2, agents=2)
+    theta = t.for_roster([0, 1, 0, 1, 0, 1], replicas=3)
+    assert theta.shape == (3, 6, 256, 4)
+    for world, replica in ((0, 0), (1, 1), (2, 0)):
+        for agent in range(6):
+            assert np.array_equal(theta[world, agent], t.theta[replica, agent % 2])
+    with pytest.raises(ValueError, match="no learned agent of colour 1"):
+        PolicyTables(np.zeros((1, 1, 256, 4)), [0]).for_roster([0, 1], 1)
