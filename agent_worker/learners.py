@@ -47,15 +47,22 @@ class TabularPolicy:
         if theta.ndim != 3:
             raise ValueError(f"theta must have shape (N, n_obs, n_actions), got {theta.shape}")
         self.n, self.n_obs, self.n_actions = theta.shape
-        self.theta = theta.copy()
-        self._flat = self.theta.reshape(self.n * self.n_obs, self.n_actions)
+        self._table = theta.reshape(self.n * self.n_obs, self.n_actions).copy()
         self._row0 = np.arange(self.n) * self.n_obs
         seeds = np.broadcast_to(np.asarray(seeds, dtype=np.uint64), (self.n,))
         agent_ids = np.broadcast_to(np.asarray(agent_ids, dtype=np.int64), (self.n,))
         self._draw_prefix = key(seeds, Stream.ACTION, agent_ids)
 
+    @property
+    def theta(self) -> np.ndarray:
+        """The parameters, (N, n_obs, n_actions)."""
+        return self._table.reshape(self.n, self.n_obs, self.n_actions)
+
+    def _preferences(self, rows: np.ndarray) -> np.ndarray:
+        return self._table[rows]
+
     def probabilities(self, observations: np.ndarray) -> np.ndarray:
-        prefs = self._flat[self._row0 + observations]
+        prefs = self._preferences(self._row0 + observations)
         prefs = np.exp(prefs - prefs.max(axis=1, keepdims=True))
         return prefs / prefs.sum(axis=1, keepdims=True)
 
@@ -86,14 +93,24 @@ class UniformRandom(TabularPolicy):
 class Olpomdp(TabularPolicy):
     """Baxter & Bartlett's online policy gradient with an eligibility trace per table.
 
-        z     <- beta * z + grad log pi(a_t | s_t)     (row s_t only: e_{a_t} - pi(s_t, .))
+        z     <- beta * z + g_t,   g_t = grad log pi(a_t | s_t)  (row s_t only: e_{a_t} - pi(s_t, .))
         theta <- theta + alpha * r_{t+1} * z
 
-    The trace is stored lazily: each row keeps the tick it was last written, and its true
-    value is the stored one times beta ** (ticks since).  A tick then costs O(actions) per
-    agent; the O(n_obs * n_actions) update happens only on ticks with a nonzero reward.
-    Rows last written before the current try began count as zero (the reset of z).
+    computed exactly, in O(actions) per agent and tick, rewarded or not.  Unrolled over an
+    epoch that starts at tick t0 with theta0 and z = 0, with w_t = beta ** (t - t0):
+
+        z_t     = w_t * A,                A = sum_{u <= t} g_u / w_u
+        theta_t = theta0 + alpha * (E_t * A - B),   E_t = sum_{u < t} r_{u+1} w_u,
+                                                    B = sum_{u <= t} (g_u / w_u) * E_u
+
+    where A and B change only in the row just visited and E is one number per agent, so
+    reading theta[s_t] and updating costs a few row operations.  A try's start folds A and B
+    into theta0 and empties them (the reset of z); so does a long try, keeping z, whenever
+    w_t falls below 1e-4: E * A - B cancels, and its rounding error grows as 1 / w_t.  Rows not written in the current epoch count as zero.  With beta = 0 the
+    trace is the last gradient alone and theta is updated directly.
     """
+
+    _RENORMALISE_BELOW = 1e-4
 
     def __init__(self, theta: np.ndarray, seeds, agent_ids, alpha: float, beta: float) -> None:
         super().__init__(theta, seeds, agent_ids)
@@ -102,37 +119,90 @@ class Olpomdp(TabularPolicy):
         if alpha < 0.0:
             raise ValueError(f"alpha must be >= 0, got {alpha}")
         self.alpha, self.beta = float(alpha), float(beta)
-        self._z = np.zeros_like(self._flat)
-        self._z_tick = np.full(self.n * self.n_obs, -1, dtype=np.int64)
-        self._try_start = 0
-        self._tick = 0
+        self._a = np.zeros_like(self._table)
+        self._b = np.zeros_like(self._table)
+        self._row_epoch = np.full(len(self._table), -1, dtype=np.int64)
+        self._e = np.zeros(self.n)
+        self._epoch = 0
+        self._epoch_tick = 0
+        self._w = 1.0
+        self._last_grad = np.zeros((self.n, self.n_actions))  # the trace when beta = 0
+
+    # --- epochs
+    def _live_rows(self) -> np.ndarray:
+        return np.flatnonzero(self._row_epoch == self._epoch)
+
+    def _fold(self, rows: np.ndarray) -> None:
+        """theta0 <- theta in `rows`, B <- 0, E <- 0 (A and the rows' liveness are the caller's)."""
+        e = self._e[rows // self.n_obs][:, None]
+        self._table[rows] += self.alpha * (e * self._a[rows] - self._b[rows])
+        self._b[rows] = 0.0
+        self._e[:] = 0.0
 
     def begin_try(self, tick: int) -> None:
-        self._try_start = tick
+        if self.beta > 0.0:
+            self._fold(self._live_rows())
+        self._epoch += 1
+        self._epoch_tick = tick
+        self._last_grad[:] = 0.0
+
+    def _renormalise(self, tick: int, w: float) -> None:
+        rows = self._live_rows()
+        self._fold(rows)
+        self._a[rows] *= w
+        self._epoch_tick = tick
+
+    # --- the loop
+    def _preferences(self, rows: np.ndarray) -> np.ndarray:
+        if self.beta == 0.0:
+            return self._table[rows]
+        live = (self._row_epoch[rows] == self._epoch)[:, None]
+        learned = self._e[:, None] * self._a[rows] - self._b[rows]
+        return self._table[rows] + np.where(live, self.alpha * learned, 0.0)
 
     def act(self, observations: np.ndarray, tick: int) -> np.ndarray:
-        self._tick = tick
+        if self.beta > 0.0:
+            self._w = self.beta ** (tick - self._epoch_tick)
+            if self._w < self._RENORMALISE_BELOW:
+                self._renormalise(tick, self._w)
+                self._w = 1.0
         return super().act(observations, tick)
-
-    def _decay(self, written: np.ndarray) -> np.ndarray:
-        """beta ** (ticks since written), 0 for rows written before this try."""
-        return np.where(written >= self._try_start, self.beta ** (self._tick - written), 0.0)
 
     def observe(self, rewards: np.ndarray) -> None:
         rows = self._row0 + self._obs
         grad = -self._pi
         grad[np.arange(self.n), self._actions] += 1.0
-        self._z[rows] = self._z[rows] * self._decay(self._z_tick[rows])[:, None] + grad
-        self._z_tick[rows] = self._tick
-        rewarded = np.flatnonzero(rewards)
-        if len(rewarded) == 0 or self.alpha == 0.0:
+        rewards = np.asarray(rewards, dtype=np.float64)
+        if self.beta == 0.0:
+            self._last_grad = grad
+            self._last_rows = rows
+            self._table[rows] += (self.alpha * rewards)[:, None] * grad
             return
-        z = self._z.reshape(self.n, self.n_obs, self.n_actions)[rewarded]
-        decay = self._decay(self._z_tick.reshape(self.n, self.n_obs)[rewarded])
-        step = (self.alpha * np.asarray(rewards)[rewarded])[:, None, None]
-        self.theta[rewarded] += step * z * decay[:, :, None]
+        live = (self._row_epoch[rows] == self._epoch)[:, None]
+        scaled = grad / self._w
+        self._a[rows] = np.where(live, self._a[rows], 0.0) + scaled
+        self._b[rows] = np.where(live, self._b[rows], 0.0) + scaled * self._e[:, None]
+        self._row_epoch[rows] = self._epoch
+        self._e += rewards * self._w
+
+    # --- inspection
+    @property
+    def theta(self) -> np.ndarray:
+        """The current parameters, (N, n_obs, n_actions), as a new array."""
+        table = self._table.copy()
+        if self.beta > 0.0:
+            rows = self._live_rows()
+            e = self._e[rows // self.n_obs][:, None]
+            table[rows] += self.alpha * (e * self._a[rows] - self._b[rows])
+        return table.reshape(self.n, self.n_obs, self.n_actions)
 
     def trace(self) -> np.ndarray:
-        """The true current trace z, (N, n_obs, n_actions); for tests and inspection."""
-        decay = self._decay(self._z_tick).reshape(self.n, self.n_obs)
-        return self._z.reshape(self.n, self.n_obs, self.n_actions) * decay[:, :, None]
+        """The current trace z, (N, n_obs, n_actions), as a new array."""
+        z = np.zeros_like(self._table)
+        if self.beta == 0.0:
+            if hasattr(self, "_last_rows"):
+                z[self._last_rows] = self._last_grad
+        else:
+            rows = self._live_rows()
+            z[rows] = self._w * self._a[rows]
+        return z.reshape(self.n, self.n_obs, self.n_actions)

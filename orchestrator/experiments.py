@@ -12,12 +12,13 @@ from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 from world_service.engine import CubeWorld
 from world_service.rules import Rules
 
+from .curriculum import Curriculum
 from .inprocess import BatchedRun, learner_seeds
 from .progress import Progress
 from .stats import Interval, mean_interval
 
-DEFAULT_ALPHA = 0.01
-DEFAULT_BETA = 0.9
+DEFAULT_ALPHA = 0.3
+DEFAULT_BETA = 0.8
 
 
 def alternating_colours(n: int) -> list[int]:
@@ -65,33 +66,37 @@ class Curve:
 class TrainResult:
     tables: PolicyTables
     curve: Curve
+    experiments: list[dict] = field(default_factory=list)
+    """Name, first tick and length of each experiment of the curriculum."""
 
 
 def train(
-    population: Population,
-    ticks: int,
-    try_ticks: int = 100,
+    curriculum: Curriculum,
+    batch: int = 64,
+    seed: int = 0,
     alpha: float = DEFAULT_ALPHA,
     beta: float = DEFAULT_BETA,
+    rules: Rules = Rules(),
     window: int = 1000,
     start_tables: PolicyTables | None = None,
     progress: bool = True,
 ) -> TrainResult:
-    """OLPOMDP in every agent of every world, tries of `try_ticks` from random placement."""
-    if ticks < 1 or try_ticks < 1 or window < 1:
-        raise ValueError("ticks, try_ticks and window must be positive")
-    world = population.world()
-    n = world.batch * world.n_agents
+    """OLPOMDP in every agent of `batch` independent worlds (world b has seed seed + b),
+    through the curriculum's experiments; the learners carry over from one to the next."""
+    if batch < 1 or window < 1:
+        raise ValueError("batch and window must be positive")
+    seeds = seed + np.arange(batch, dtype=np.uint64)
+    colours = np.asarray(curriculum.agent_colours, dtype=np.int8)
+    n = batch * len(colours)
     if start_tables is None:
         theta = np.zeros((n, N_REDUCED_OBSERVATIONS, N_ACTIONS))
     else:
-        theta = start_tables.for_roster(world.agent_colour, world.batch).reshape(n, N_REDUCED_OBSERVATIONS, N_ACTIONS)
-    learner = Olpomdp(theta, *learner_seeds(world), alpha=alpha, beta=beta)
-    run = BatchedRun(world, learner)
+        theta = start_tables.for_roster(colours, batch).reshape(n, N_REDUCED_OBSERVATIONS, N_ACTIONS)
+    learner = Olpomdp(theta, np.repeat(seeds, len(colours)), np.tile(np.arange(len(colours)), batch), alpha, beta)
     curve = Curve(window)
-    counted = np.zeros(world.batch, dtype=np.int64)
+    counted = np.zeros(batch, dtype=np.int64)
     elapsed = 0
-    meter = Progress("train", ticks, progress)
+    meter = Progress("train", curriculum.total_ticks, progress)
 
     def record(fusions: np.ndarray) -> None:
         nonlocal elapsed
@@ -103,22 +108,26 @@ def train(
             counted[:] = 0
             meter.update(elapsed)
 
-    while elapsed < ticks:
-        run.run_try(min(try_ticks, ticks - elapsed), on_tick=record)
+    experiments = []
+    for experiment in curriculum.experiments:
+        world = CubeWorld(experiment.width, experiment.height, seeds, colours, curriculum.cube_colours, rules)
+        world.tick = elapsed
+        experiments.append({"name": experiment.name, "first_tick": elapsed, "ticks": experiment.total_ticks})
+        run = BatchedRun(world, learner)
+        for _ in range(experiment.tries):
+            run.run_try(experiment.ticks, experiment.start, on_tick=record)
     meter.close()
     meta = {
         "learned_by": "olpomdp",
-        "population": {k: v for k, v in asdict(population).items() if k != "rules"},
-        "rules": asdict(population.rules),
-        "ticks": ticks,
-        "try_ticks": try_ticks,
         "alpha": alpha,
         "beta": beta,
+        "batch": batch,
+        "seed": seed,
+        "rules": asdict(rules),
+        "experiments": experiments,
     }
-    tables = PolicyTables(
-        learner.theta.reshape(world.batch, world.n_agents, N_REDUCED_OBSERVATIONS, N_ACTIONS), world.agent_colour, meta
-    )
-    return TrainResult(tables, curve)
+    tables = PolicyTables(learner.theta.reshape(batch, len(colours), N_REDUCED_OBSERVATIONS, N_ACTIONS), colours, meta)
+    return TrainResult(tables, curve, experiments)
 
 
 def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1000, progress: bool = True) -> Interval:

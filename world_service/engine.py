@@ -29,7 +29,7 @@ import numpy as np
 from protocol.draws import Stream, extend, key, uniform
 
 from .maps import Placement, WorldMap
-from .rules import ACTION_OFFSETS, Rules
+from .rules import ACTION_OFFSETS, COLOUR_NAMES, Rules
 
 EMPTY = -1
 WALL = -2
@@ -114,22 +114,24 @@ class CubeWorld:
         return (y + 1) * self.pw + (x + 1)
 
     def load_map(self, world_map: WorldMap) -> None:
-        """Put every world of the batch in the map's situation (same roster, same size)."""
+        """Put every world of the batch in the map's situation.
+
+        The map's k-th agent of a colour (reading order) takes the world's k-th present agent
+        id of that colour, and likewise for cubes; for a world made from this map, that is
+        reading order.  The map must have the world's size and as many objects of each colour.
+        """
         if (world_map.width, world_map.height) != (self.width, self.height):
             raise ValueError(
                 f"map is {world_map.width}x{world_map.height}, the world {self.width}x{self.height}"
             )
-        present_colours = self.agent_colour[self.agent_present]
-        if [p.colour for p in world_map.agents] != present_colours.tolist():
-            raise ValueError("the map's agents (reading order) do not match the world's agents by colour")
-        if [p.colour for p in world_map.cubes] != self.cube_colour.tolist():
-            raise ValueError("the map's cubes (reading order) do not match the world's cubes by colour")
+        agents = _match_by_colour(world_map.agents, np.flatnonzero(self.agent_present), self.agent_colour, "agents")
+        cubes = _match_by_colour(world_map.cubes, np.arange(self.n_cubes), self.cube_colour, "cubes")
         self.grid[:] = self._blank
         self.agent_cell[:] = NOT_ON_GRID
-        for agent, p in zip(np.flatnonzero(self.agent_present), world_map.agents):
+        for agent, p in agents:
             self.agent_cell[:, agent] = self.cell_of(p.x, p.y)
             self.grid[:, self.agent_cell[0, agent]] = agent
-        for cube, p in enumerate(world_map.cubes):
+        for cube, p in cubes:
             self.cube_cell[:, cube] = self.cell_of(p.x, p.y)
             self.grid[:, self.cube_cell[0, cube]] = CUBE_BASE + cube
 
@@ -213,9 +215,10 @@ class CubeWorld:
         # Each candidate is enumerated once, from its west or north agent (action E or S).
         step = self.steps[acts]
         last = self.grid.shape[1] - 1
-        v1 = np.take_along_axis(self.grid, cells + step, axis=1)
-        v2 = np.take_along_axis(self.grid, np.minimum(cells + 2 * step, last), axis=1)
-        v3 = np.take_along_axis(self.grid, np.minimum(cells + 3 * step, last), axis=1)
+        rows = self._rows[:, None]
+        v1 = self.grid[rows, cells + step]
+        v2 = self.grid[rows, np.minimum(cells + 2 * step, last)]
+        v3 = self.grid[rows, np.minimum(cells + 3 * step, last)]
         ok = ((acts == 1) | (acts == 2)) & (v1 >= CUBE_BASE) & (v2 >= CUBE_BASE) & (v3 >= 0) & (v3 < CUBE_BASE)
         if not ok.any():
             return fusions
@@ -223,32 +226,44 @@ class CubeWorld:
         c2 = np.where(ok, v2 - CUBE_BASE, 0)
         a2 = np.where(ok, v3, 0)
         ok &= self.cube_colour[c1] != self.cube_colour[c2]
-        ok &= np.take_along_axis(actions, a2, axis=1) == (acts + 2) % 4
+        ok &= actions[rows, a2] == (acts + 2) % 4
         if self.rules.fusion_needs_both_agent_colours:
             ok &= self.agent_colour[a2] != self.agent_colour[present][None, :]
         worlds, slots = np.nonzero(ok)
         if len(worlds) == 0:
             return fusions
-        order_keys = extend(key(self.seeds[worlds], Stream.FUSION_ORDER, self.tick), present[slots])
-        taken_rank = np.zeros(self.batch, dtype=np.int64)
-        used = np.zeros((self.batch, self.n_cubes), dtype=bool)
-        # Sort by world, then by key: each world's candidates in its random order.
-        for i in np.lexsort((order_keys, worlds)):
-            b, s = worlds[i], slots[i]
-            cube1, cube2 = c1[b, s], c2[b, s]
-            if used[b, cube1] or used[b, cube2]:
-                continue
-            used[b, cube1] = used[b, cube2] = True
-            for agent in (present[s], a2[b, s]):
-                rewards[b, agent] += self.rules.fusion_reward
-                fused[b, agent] = True
-            for cube in (cube1, cube2):
-                self.grid[b, self.cube_cell[b, cube]] = EMPTY
-                self.cube_cell[b, cube] = NOT_ON_GRID
-                self.cube_left_tick[b, cube] = self.tick
-                self.cube_left_rank[b, cube] = taken_rank[b]
-                taken_rank[b] += 1
-            fusions[b] += 1
+        a1 = present[slots]
+        c1, c2, a2 = c1[worlds, slots], c2[worlds, slots], a2[worlds, slots]
+        rank = np.zeros(len(worlds), dtype=np.int64)  # order of the fusion within its world
+        taken = np.ones(len(worlds), dtype=bool)
+        crowded = np.bincount(worlds, minlength=self.batch)[worlds] > 1
+        if crowded.any():
+            # Several candidates in a world: take them by increasing key, skipping any that
+            # shares a cube with one already taken (they never share an agent).
+            keys = extend(key(self.seeds[worlds], Stream.FUSION_ORDER, self.tick), a1)
+            used: dict[int, set[int]] = {}
+            count: dict[int, int] = {}
+            for i in np.lexsort((keys, worlds)):
+                if not crowded[i]:
+                    continue
+                b = int(worlds[i])
+                cubes = used.setdefault(b, set())
+                if c1[i] in cubes or c2[i] in cubes:
+                    taken[i] = False
+                    continue
+                cubes.update((int(c1[i]), int(c2[i])))
+                rank[i] = count.get(b, 0)
+                count[b] = rank[i] + 1
+        worlds, a1, a2, c1, c2, rank = (x[taken] for x in (worlds, a1, a2, c1, c2, rank))
+        rewards[worlds, a1] += self.rules.fusion_reward
+        rewards[worlds, a2] += self.rules.fusion_reward
+        fused[worlds, a1] = fused[worlds, a2] = True
+        for cube, leaving_rank in ((c1, 2 * rank), (c2, 2 * rank + 1)):
+            self.grid[worlds, self.cube_cell[worlds, cube]] = EMPTY
+            self.cube_cell[worlds, cube] = NOT_ON_GRID
+            self.cube_left_tick[worlds, cube] = self.tick
+            self.cube_left_rank[worlds, cube] = leaving_rank
+        np.add.at(fusions, worlds, 1)
         return fusions
 
     def _move(self, actions: np.ndarray, fused: np.ndarray) -> None:
@@ -333,3 +348,18 @@ class CubeWorld:
             raise ValueError("no free cell left to place an object on")
         m = (uniform(keys) * count).astype(np.int64)
         return np.argmax(np.cumsum(free, axis=1) > m[:, None], axis=1)
+
+
+def _match_by_colour(placements, ids: np.ndarray, colours: np.ndarray, what: str) -> list[tuple[int, Placement]]:
+    """Pair the k-th placement of each colour with the k-th id of that colour."""
+    pairs = []
+    for colour in (0, 1):
+        mine = [p for p in placements if p.colour == colour]
+        owners = ids[colours[ids] == colour]
+        if len(mine) != len(owners):
+            raise ValueError(
+                f"the map has {len(mine)} {COLOUR_NAMES[colour]} {what}, the world {len(owners)}"
+            )
+        pairs.extend(zip(owners.tolist(), mine))
+    return pairs
+
