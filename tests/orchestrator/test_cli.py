@@ -1,0 +1,94 @@
+"""The igrl command line, run as a user would: real subprocesses, tiny budgets."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+IGRL = Path(sys.executable).with_name("igrl")
+
+
+def igrl(*args, stdin=None, check=True):
+    proc = subprocess.run([str(IGRL), *map(str, args)], input=stdin, capture_output=True, text=True, timeout=300)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"igrl {' '.join(map(str, args))} failed: {proc.stderr}")
+    return proc
+
+
+@pytest.fixture
+def one_push(tmp_path):
+    path = tmp_path / "one_push.map"
+    path.write_text("......\n.YybB.\n......\n")
+    return path
+
+
+def test_step_prints_the_map_after_the_tick_and_the_rewards(one_push):
+    out = igrl("step", one_push, "--actions", "E,W", "--seed", 1).stdout.splitlines()
+    assert out[0] == "......" and out[2] == "......"
+    assert out[1] in (".YybB.", ".YbyB.")
+    assert out[3] == "rewards: 5 5"
+    out = igrl("step", "-", "--actions", "N,W", stdin="......\n.YybB.\n......\n").stdout.splitlines()
+    # Yellow steps north first, or is pushed west by blue's push of both cubes and then goes north.
+    assert out in ([".Y....", ".ybB..", "......", "rewards: 0 0"], ["Y.....", ".ybB..", "......", "rewards: 0 0"])
+
+
+def test_step_is_deterministic_for_a_seed(tmp_path):
+    path = tmp_path / "m.map"
+    path.write_text("...\nY.B\n...\n")
+    runs = {igrl("step", path, "--actions", "E,W", "--seed", s).stdout for s in range(12)}
+    assert len(runs) == 2  # the move order decides; both orders occur over seeds
+    assert igrl("step", path, "--actions", "E,W", "--seed", 4).stdout == igrl(
+        "step", path, "--actions", "E,W", "--seed", 4).stdout
+
+
+def test_perceive_json_uses_the_spec_names(one_push):
+    rows = json.loads(igrl("perceive", one_push, "--json").stdout)
+    assert [r["agent"] for r in rows] == [0, 1]
+    assert {k: rows[0][k] for k in ("oa", "cy", "cb", "ny", "nb", "reduced")} == {
+        "oa": 1, "cy": 2, "cb": 2, "ny": 1, "nb": 0, "reduced": 2}
+    assert rows[1]["oa"] == 3 and rows[1]["nb"] == 1
+    text = igrl("perceive", one_push).stdout
+    assert "agent 0 (yellow): oa=E cy=E cb=E ny=1 nb=0" in text
+
+
+@pytest.mark.parametrize("content, message", [
+    ("......\n.YybB\n......\n", ":2:6: ragged line"),
+    ("......\nyY.bB.\n......\n", ":2:1: cube 'y' on a border cell"),
+    ("..\n..\n", "at least 3x3"),
+    ("......\n.YyzB.\n......\n", ":2:4: unknown character 'z'"),
+])
+def test_bad_maps_get_a_located_error(tmp_path, content, message):
+    path = tmp_path / "bad.map"
+    path.write_text(content)
+    proc = igrl("perceive", path, check=False)
+    assert proc.returncode == 2
+    assert message in proc.stderr and str(path) in proc.stderr
+
+
+def test_wrong_number_of_actions(one_push):
+    proc = igrl("step", one_push, "--actions", "E", check=False)
+    assert proc.returncode == 2 and "2 agents but 1 actions" in proc.stderr
+
+
+def test_train_then_evaluate(tmp_path):
+    params = tmp_path / "p.npz"
+    out = json.loads(igrl("train", "--ticks", 2000, "--batch", 2, "--window", 500, "--out", params, "--json").stdout)
+    assert params.exists() and out["ticks"] == 2000 and len(out["curve"]["ticks"]) == 4
+    learned = json.loads(igrl("evaluate", "--params", params, "--series", 4, "--ticks", 100, "--json").stdout)
+    assert learned["series"] == 4 and set(learned["efficiency"]) == {"mean", "ci95", "n"}
+    random = json.loads(igrl("evaluate", "--random", "--series", 4, "--ticks", 100, "--json").stdout)
+    assert random["policy"] == "random"
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks=6\ntries=20\nmap='''\n......\n.YybB.\n......\n'''\n")
+    out = json.loads(igrl("train", "--curriculum", curriculum, "--then-ticks", 200, "--batch", 2,
+                          "--start", params, "--out", params, "--json").stdout)
+    assert [e["ticks"] for e in out["experiments"]] == [120, 200]
+
+
+def test_evaluate_refuses_a_bad_parameter_file(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"garbage")
+    proc = igrl("evaluate", "--params", bad, check=False)
+    assert proc.returncode == 2 and f"{bad}: not a readable parameter file" in proc.stderr

@@ -1,0 +1,51 @@
+"""Curriculum files: the shipped paper curriculum, and errors that say where."""
+
+import pytest
+
+from orchestrator.curriculum import CurriculumError, load_curriculum
+
+
+def test_the_paper_curriculum_is_table_1():
+    c = load_curriculum("paper")
+    assert [(e.ticks, e.tries) for e in c.experiments] == [
+        (6, 750), (6, 500), (10, 750), (20, 750), (20, 750), (100, 75), (100, 75)]
+    assert c.total_ticks == 60_000
+    assert c.agent_colours == (0, 1) and c.cube_colours == (0, 1)
+    first = c.experiments[0].start
+    assert (first.width, first.height) == (6, 3)
+    last = c.experiments[-1]
+    assert last.start is None and (last.width, last.height) == (8, 8)
+
+
+def write(tmp_path, text):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("text, message", [
+    ("version = 1\n", "no \\[\\[experiment\\]\\] tables"),
+    ("version = 2\n[[experiment]]\nticks=1\ntries=1\nrandom={width=5,height=5}\n", "version 2"),
+    ("[[experiment]]\nticks=0\ntries=1\nrandom={width=5,height=5}\n", "experiment 1: 'ticks' must be a positive"),
+    ("[[experiment]]\nticks=3\ntries=1\n", "experiment 1: give exactly one of 'map' and 'random'"),
+    ("[[experiment]]\nticks=3\ntries=1\nmap='''\n....\n.Yx.\n....\n'''\n", "experiment 1 map:2:3: unknown character 'x'"),
+    ("[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.Y.\n...\n'''\n[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.B.\n...\n'''\n",
+     "experiment 2: its map's agents differ by colour"),
+    ("[[experiment]]\nticks=3\ntries=1\nrandom={width=5,height=5}\nspeed=3\n", "unknown key\\(s\\) speed"),
+    ("[[experiment]\nticks=3", "not valid TOML"),
+])
+def test_errors_name_the_place(tmp_path, text, message):
+    path = write(tmp_path, text)
+    with pytest.raises(CurriculumError, match=message) as error:
+        load_curriculum(path)
+    assert str(path) in str(error.value)
+
+
+def test_random_only_curricula_need_a_roster(tmp_path):
+    path = write(tmp_path, "[[experiment]]\nticks=3\ntries=2\nrandom={width=5,height=5}\n")
+    with pytest.raises(CurriculumError, match="number of agents and cubes"):
+        load_curriculum(path)
+    c = load_curriculum(path, agents=4, cubes=2)
+    assert c.agent_colours == (0, 1, 0, 1) and c.total_ticks == 6
+    with pytest.raises(CurriculumError, match="do not fit"):
+        load_curriculum(path, agents=20, cubes=9)
