@@ -8,12 +8,17 @@ STAMP := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The main job: incremental learning of 2 agents and 2 cubes (the paper curriculum, then
+# learning goes on in the 8x8 world), then its measure in the Table 2 setting beside random agents.
+RUN := runs/main
 run: $(STAMP)
-	$(BIN)/python -m orchestrator.main_job --out runs/main
+	$(BIN)/igrl train --curriculum paper --then-ticks 40000 --batch 32 --seed 1 \
+		--out $(RUN)/2a2c.npz --curve-out $(RUN)/2a2c-training.json
+	$(BIN)/igrl evaluate --params $(RUN)/2a2c.npz --width 10 --height 10 --agents 2 --cubes 2 --seed 1000
+	$(BIN)/igrl evaluate --random --width 10 --height 10 --agents 2 --cubes 2 --seed 1000
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -14,6 +14,7 @@ actions depend only on (run seed, agent id, tick) and its own table.
 
 from __future__ import annotations
 
+from functools import reduce
 from typing import Protocol
 
 import numpy as np
@@ -33,10 +34,27 @@ class Learner(Protocol):
     def observe(self, rewards: np.ndarray) -> None: ...
 
 
+# Row-wise operations on (N, n_actions) arrays are written column by column: numpy's axis-1
+# reductions cost several times more on such narrow rows, and elementwise operations give
+# every row the same rounding whatever N is.
+
+
+def softmax(preferences: np.ndarray) -> np.ndarray:
+    """Row-wise softmax, shifted by the row's maximum."""
+    columns = preferences.T
+    top = reduce(np.maximum, columns)
+    e = np.exp(preferences - top[:, None])
+    return e / reduce(np.add, e.T)[:, None]
+
+
 def sample(probabilities: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Inverse-CDF draw per row: the first action whose cumulative probability exceeds u."""
-    cdf = np.cumsum(probabilities, axis=1)
-    return (cdf[:, :-1] <= u[:, None]).sum(axis=1)
+    cdf = probabilities[:, 0].copy()
+    action = (cdf <= u).astype(np.int64)
+    for column in probabilities.T[1:-1]:
+        cdf += column
+        action += cdf <= u
+    return action
 
 
 class TabularPolicy:
@@ -59,12 +77,10 @@ class TabularPolicy:
         return self._table.reshape(self.n, self.n_obs, self.n_actions)
 
     def _preferences(self, rows: np.ndarray) -> np.ndarray:
-        return self._table[rows]
+        return np.take(self._table, rows, axis=0)
 
     def probabilities(self, observations: np.ndarray) -> np.ndarray:
-        prefs = self._preferences(self._row0 + observations)
-        prefs = np.exp(prefs - prefs.max(axis=1, keepdims=True))
-        return prefs / prefs.sum(axis=1, keepdims=True)
+        return softmax(self._preferences(self._row0 + observations))
 
     def begin_try(self, tick: int) -> None:
         pass
@@ -105,12 +121,15 @@ class Olpomdp(TabularPolicy):
 
     where A and B change only in the row just visited and E is one number per agent, so
     reading theta[s_t] and updating costs a few row operations.  A try's start folds A and B
-    into theta0 and empties them (the reset of z); so does a long try, keeping z, whenever
-    w_t falls below 1e-4: E * A - B cancels, and its rounding error grows as 1 / w_t.  Rows not written in the current epoch count as zero.  With beta = 0 the
-    trace is the last gradient alone and theta is updated directly.
+    into theta0 and zeroes them (the reset of z).  An agent's epoch is also renewed, z kept
+    (A <- w_t A, B <- 0, E <- 0), once |E_t| / w_t exceeds 1e6: E * A - B cancels, with a
+    rounding error near 1e-16 * |E_t| / w_t, so this bounds it by about 1e-10; and before
+    w_t underflows.  Agents without rewards never need it.  With beta = 0 the trace is the
+    last gradient alone and theta is updated directly.
     """
 
-    _RENORMALISE_BELOW = 1e-4
+    _CANCELLATION_BOUND = 1e6
+    _SMALLEST_WEIGHT = 1e-250
 
     def __init__(self, theta: np.ndarray, seeds, agent_ids, alpha: float, beta: float) -> None:
         super().__init__(theta, seeds, agent_ids)
@@ -119,70 +138,94 @@ class Olpomdp(TabularPolicy):
         if alpha < 0.0:
             raise ValueError(f"alpha must be >= 0, got {alpha}")
         self.alpha, self.beta = float(alpha), float(beta)
-        self._a = np.zeros_like(self._table)
-        self._b = np.zeros_like(self._table)
-        self._row_epoch = np.full(len(self._table), -1, dtype=np.int64)
+        # theta0, A and B of a row side by side: one gather, one cache miss, per agent and
+        # tick.  A and B are zero outside the rows written this epoch.
+        self._state = np.zeros((len(self._table), 3, self.n_actions))
+        self._state[:, 0] = self._table
+        self._table = self._state[:, 0]
+        self._written = np.zeros(len(self._table), dtype=bool)  # rows written this epoch
         self._e = np.zeros(self.n)
-        self._epoch = 0
-        self._epoch_tick = 0
-        self._w = 1.0
+        self._epoch_tick = np.zeros(self.n, dtype=np.int64)
+        # beta ** k for every k an epoch can last before renewal; w_t is a lookup.
+        last = int(np.log(self._SMALLEST_WEIGHT) / np.log(beta)) if beta > 0.0 else 0
+        self._powers = beta ** np.arange(last + 1, dtype=np.float64)
+        self._w = np.ones(self.n)
         self._last_grad = np.zeros((self.n, self.n_actions))  # the trace when beta = 0
+        self._last_rows = np.zeros(0, dtype=np.int64)
 
     # --- epochs
-    def _live_rows(self) -> np.ndarray:
-        return np.flatnonzero(self._row_epoch == self._epoch)
+    def _rows_of(self, agents: np.ndarray | None) -> np.ndarray:
+        """Rows written in the epoch, of these agents (all when None)."""
+        if agents is None:
+            return np.flatnonzero(self._written)
+        blocks = self._written.reshape(self.n, self.n_obs)[agents]
+        which, obs = np.nonzero(blocks)
+        return agents[which] * self.n_obs + obs
 
-    def _fold(self, rows: np.ndarray) -> None:
-        """theta0 <- theta in `rows`, B <- 0, E <- 0 (A and the rows' liveness are the caller's)."""
-        e = self._e[rows // self.n_obs][:, None]
-        self._table[rows] += self.alpha * (e * self._a[rows] - self._b[rows])
-        self._b[rows] = 0.0
-        self._e[:] = 0.0
+    def _learned(self, ab: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """alpha * (E * A - B): what the epoch has added to theta0 in these rows."""
+        return self.alpha * (e[:, None] * ab[:, 0] - ab[:, 1])
+
+    def _fold(self, agents: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """theta0 <- theta in the agents' written rows, E <- 0.  Returns the rows and a copy
+        of their state for the caller to change and write back."""
+        rows = self._rows_of(agents)
+        state = np.take(self._state, rows, axis=0)
+        state[:, 0] += self._learned(state[:, 1:], self._e[rows // self.n_obs])
+        if agents is None:
+            self._e[:] = 0.0
+        else:
+            self._e[agents] = 0.0
+        return rows, state
 
     def begin_try(self, tick: int) -> None:
         if self.beta > 0.0:
-            self._fold(self._live_rows())
-        self._epoch += 1
-        self._epoch_tick = tick
+            rows, state = self._fold(None)
+            state[:, 1:] = 0.0
+            self._state[rows] = state
+            self._written[rows] = False
+        self._epoch_tick[:] = tick
         self._last_grad[:] = 0.0
 
-    def _renormalise(self, tick: int, w: float) -> None:
-        rows = self._live_rows()
-        self._fold(rows)
-        self._a[rows] *= w
-        self._epoch_tick = tick
+    def _renew(self, agents: np.ndarray, tick: int) -> None:
+        """New epochs for these agents that keep z: A <- w_t * A, B <- 0."""
+        rows, state = self._fold(agents)
+        state[:, 1] *= self._w[rows // self.n_obs][:, None]
+        state[:, 2] = 0.0
+        self._state[rows] = state
+        self._epoch_tick[agents] = tick
+        self._w[agents] = 1.0
 
     # --- the loop
     def _preferences(self, rows: np.ndarray) -> np.ndarray:
         if self.beta == 0.0:
-            return self._table[rows]
-        live = (self._row_epoch[rows] == self._epoch)[:, None]
-        learned = self._e[:, None] * self._a[rows] - self._b[rows]
-        return self._table[rows] + np.where(live, self.alpha * learned, 0.0)
+            return np.take(self._table, rows, axis=0)
+        self._state_rows = np.take(self._state, rows, axis=0)  # kept for observe()
+        return self._state_rows[:, 0] + self._learned(self._state_rows[:, 1:], self._e)
 
     def act(self, observations: np.ndarray, tick: int) -> np.ndarray:
         if self.beta > 0.0:
-            self._w = self.beta ** (tick - self._epoch_tick)
-            if self._w < self._RENORMALISE_BELOW:
-                self._renormalise(tick, self._w)
-                self._w = 1.0
+            age = tick - self._epoch_tick
+            self._w = np.take(self._powers, np.minimum(age, len(self._powers) - 1))
+            renew = (np.abs(self._e) > self._CANCELLATION_BOUND * self._w) | (age >= len(self._powers) - 1)
+            if renew.any():
+                self._renew(np.flatnonzero(renew), tick)
         return super().act(observations, tick)
 
     def observe(self, rewards: np.ndarray) -> None:
         rows = self._row0 + self._obs
-        grad = -self._pi
-        grad[np.arange(self.n), self._actions] += 1.0
+        grad = (self._actions[:, None] == np.arange(self.n_actions)) - self._pi
         rewards = np.asarray(rewards, dtype=np.float64)
         if self.beta == 0.0:
-            self._last_grad = grad
-            self._last_rows = rows
+            self._last_grad, self._last_rows = grad, rows
             self._table[rows] += (self.alpha * rewards)[:, None] * grad
             return
-        live = (self._row_epoch[rows] == self._epoch)[:, None]
-        scaled = grad / self._w
-        self._a[rows] = np.where(live, self._a[rows], 0.0) + scaled
-        self._b[rows] = np.where(live, self._b[rows], 0.0) + scaled * self._e[:, None]
-        self._row_epoch[rows] = self._epoch
+        state = self._state_rows
+        scaled = grad / self._w[:, None]
+        state[:, 1] += scaled
+        state[:, 2] += scaled * self._e[:, None]
+        self._state[rows] = state
+        self._written[rows] = True
         self._e += rewards * self._w
 
     # --- inspection
@@ -191,18 +234,15 @@ class Olpomdp(TabularPolicy):
         """The current parameters, (N, n_obs, n_actions), as a new array."""
         table = self._table.copy()
         if self.beta > 0.0:
-            rows = self._live_rows()
-            e = self._e[rows // self.n_obs][:, None]
-            table[rows] += self.alpha * (e * self._a[rows] - self._b[rows])
+            rows = self._rows_of(None)
+            table[rows] += self._learned(self._state[rows, 1:], self._e[rows // self.n_obs])
         return table.reshape(self.n, self.n_obs, self.n_actions)
 
     def trace(self) -> np.ndarray:
         """The current trace z, (N, n_obs, n_actions), as a new array."""
-        z = np.zeros_like(self._table)
+        z = np.zeros((self.n, self.n_obs, self.n_actions))
         if self.beta == 0.0:
-            if hasattr(self, "_last_rows"):
-                z[self._last_rows] = self._last_grad
+            z.reshape(-1, self.n_actions)[self._last_rows] = self._last_grad
         else:
-            rows = self._live_rows()
-            z[rows] = self._w * self._a[rows]
-        return z.reshape(self.n, self.n_obs, self.n_actions)
+            z[:] = self._w[:, None, None] * self._state[:, 1].reshape(self.n, self.n_obs, self.n_actions)
+        return z

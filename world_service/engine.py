@@ -71,7 +71,7 @@ class CubeWorld:
         on_grid = (self.cell_x >= 0) & (self.cell_x < width) & (self.cell_y >= 0) & (self.cell_y < height)
         self.inner = (self.cell_x >= 1) & (self.cell_x < width - 1) & (self.cell_y >= 1) & (self.cell_y < height - 1)
         # Cells a cube may not enter: border cells and walls.
-        self.cube_blocked = ~self.inner
+        self._cube_blocked = np.tile(~self.inner, self.batch)  # border and wall, per flat cell
         self.steps = np.array([dx + dy * self.pw for dx, dy in ACTION_OFFSETS], dtype=np.int64)
         self._blank = np.where(on_grid, EMPTY, WALL).astype(np.int32)
         self.grid = np.repeat(self._blank[None, :], self.batch, axis=0)
@@ -85,8 +85,14 @@ class CubeWorld:
         self.cube_left_tick = np.zeros((self.batch, n_cubes), dtype=np.int64)
         self.cube_left_rank = np.zeros((self.batch, n_cubes), dtype=np.int64)
         self._rows = np.arange(self.batch)
+        self._stream_keys = {stream: key(self.seeds, stream) for stream in Stream if stream != Stream.ACTION}
 
     # ----------------------------------------------------------------- set-up
+
+    def _draws(self, stream: Stream, tick: int, worlds: np.ndarray | None = None) -> np.ndarray:
+        """key(seed, stream, tick) of every world (or of `worlds`), from cached prefixes."""
+        prefix = self._stream_keys[stream]
+        return extend(prefix if worlds is None else prefix[worlds], tick)
 
     @classmethod
     def from_map(cls, world_map: WorldMap, seeds, rules: Rules = Rules()) -> "CubeWorld":
@@ -140,12 +146,12 @@ class CubeWorld:
         self.grid[:] = self._blank
         self.agent_cell[:] = NOT_ON_GRID
         self.cube_cell[:] = NOT_ON_GRID
-        cube_draws = key(self.seeds, Stream.PLACE_CUBE, self.tick)
+        cube_draws = self._draws(Stream.PLACE_CUBE, self.tick)
         for cube in range(self.n_cubes):
             cell = self._pick_cells(self.inner & (self.grid == EMPTY), extend(cube_draws, cube))
             self.cube_cell[:, cube] = cell
             self.grid[self._rows, cell] = CUBE_BASE + cube
-        agent_draws = key(self.seeds, Stream.PLACE_AGENT, self.tick)
+        agent_draws = self._draws(Stream.PLACE_AGENT, self.tick)
         for agent in np.flatnonzero(self.agent_present):
             cell = self._pick_cells(self.grid == EMPTY, extend(agent_draws, agent))
             self.agent_cell[:, agent] = cell
@@ -155,7 +161,7 @@ class CubeWorld:
         """A new agent slot in every world, on `cell` or on a random empty cell; returns its id."""
         agent = self.n_agents
         if cell is None:
-            draws = extend(key(self.seeds, Stream.PLACE_AGENT, self.tick), agent)
+            draws = extend(self._draws(Stream.PLACE_AGENT, self.tick), agent)
             cells = self._pick_cells(self.grid == EMPTY, draws)
         else:
             if not (self.grid[:, cell] == EMPTY).all():
@@ -240,7 +246,7 @@ class CubeWorld:
         if crowded.any():
             # Several candidates in a world: take them by increasing key, skipping any that
             # shares a cube with one already taken (they never share an agent).
-            keys = extend(key(self.seeds[worlds], Stream.FUSION_ORDER, self.tick), a1)
+            keys = extend(self._draws(Stream.FUSION_ORDER, self.tick, worlds), a1)
             used: dict[int, set[int]] = {}
             count: dict[int, int] = {}
             for i in np.lexsort((keys, worlds)):
@@ -267,54 +273,63 @@ class CubeWorld:
         return fusions
 
     def _move(self, actions: np.ndarray, fused: np.ndarray) -> None:
-        """Step 2: the other agents act one at a time in a random order."""
+        """Step 2: the other agents act one at a time in a random order.
+
+        Works on flat indices into the batch's grid (world b's cell c is b * cells + c):
+        one-dimensional gathers and scatters are several times cheaper than two-dimensional.
+        """
         present = np.flatnonzero(self.agent_present)
         if len(present) == 0:
             return
-        order_keys = extend(key(self.seeds, Stream.MOVE_ORDER, self.tick)[:, None], present[None, :])
+        order_keys = extend(self._draws(Stream.MOVE_ORDER, self.tick)[:, None], present[None, :])
         order = present[np.argsort(order_keys, axis=1, kind="stable")]
-        rows = self._rows
-        grid = self.grid
+        grid = self.grid.reshape(-1)
+        slot_base = self._rows * self.n_agents
+        cell_base = self._rows * self.grid.shape[1]
+        agent_cell = self.agent_cell.reshape(-1)
+        blocked = self._cube_blocked
         for slot in range(order.shape[1]):
-            agent = order[:, slot]
-            acting = ~fused[rows, agent]
-            p = self.agent_cell[rows, agent]
-            step = self.steps[actions[rows, agent]]
-            # Scan the run of occupied cells from p + step; `bad` if a cube would reach a border.
+            agent_slot = slot_base + order[:, slot]
+            acting = ~fused.reshape(-1)[agent_slot]
+            here = cell_base + agent_cell[agent_slot]
+            step = self.steps[actions.reshape(-1)[agent_slot]]
+            # Scan the run of occupied cells from here + step; `bad` if a cube would reach a border.
             run = np.zeros(self.batch, dtype=np.int64)
-            cur = p + step
+            cur = here + step
             alive = acting.copy()
             bad = np.zeros(self.batch, dtype=bool)
             while True:
-                v = grid[rows, cur]
+                v = grid[cur]
                 alive &= v >= 0
                 if not alive.any():
                     break
                 nxt = np.where(alive, cur + step, cur)
-                bad |= alive & (v >= CUBE_BASE) & self.cube_blocked[nxt]
+                bad |= alive & (v >= CUBE_BASE) & blocked[nxt]
                 run += alive
                 cur = nxt
-            # `cur` is now the cell just past the run (or p + step for non-acting worlds).
-            ok = acting & ~bad & (grid[rows, cur] == EMPTY)
-            if not ok.any():
-                continue
-            worlds = np.flatnonzero(ok)
-            self._shift(worlds, agent[worlds], p[worlds], step[worlds], run[worlds])
+            # `cur` is the cell just past the run and v its content (unchanged since read).
+            ok = acting & ~bad & (v == EMPTY)
+            if ok.any():
+                worlds = np.flatnonzero(ok)
+                self._shift(worlds, agent_slot[worlds], here[worlds], step[worlds], run[worlds])
 
-    def _shift(self, worlds, agent, p, step, run) -> None:
+    def _shift(self, worlds, agent_slot, here, step, run) -> None:
         """Move each run of objects one cell along `step`, farthest first, then the agent."""
-        grid = self.grid
+        grid = self.grid.reshape(-1)
+        cube_cell = self.cube_cell.reshape(-1)
+        agent_cell = self.agent_cell.reshape(-1)
         for i in range(int(run.max(initial=0)), 0, -1):
             sel = run >= i
-            b, src = worlds[sel], p[sel] + i * step[sel]
-            obj = grid[b, src]
-            grid[b, src + step[sel]] = obj
-            is_cube = obj >= CUBE_BASE
-            self.cube_cell[b[is_cube], obj[is_cube] - CUBE_BASE] += step[sel][is_cube]
-            self.agent_cell[b[~is_cube], obj[~is_cube]] += step[sel][~is_cube]
-        grid[worlds, p + step] = agent
-        grid[worlds, p] = EMPTY
-        self.agent_cell[worlds, agent] = p + step
+            b, s = worlds[sel], step[sel]
+            src = here[sel] + i * s
+            obj = grid[src]
+            grid[src + s] = obj
+            cube = obj >= CUBE_BASE
+            cube_cell[b[cube] * self.n_cubes + obj[cube] - CUBE_BASE] += s[cube]
+            agent_cell[b[~cube] * self.n_agents + obj[~cube]] += s[~cube]
+        grid[here + step] = agent_slot - worlds * self.n_agents
+        grid[here] = EMPTY
+        agent_cell[agent_slot] += step
 
     def _respawn(self, tick: int) -> None:
         """Step 3: due cubes come back on random empty inner cells, in the order they left."""
@@ -326,7 +341,7 @@ class CubeWorld:
         order_of_leaving = np.where(due[worlds], order_of_leaving, np.iinfo(np.int64).max)
         queue = np.argsort(order_of_leaving, axis=1, kind="stable")
         n_due = due[worlds].sum(axis=1)
-        draws = key(self.seeds[worlds], Stream.RESPAWN, tick)
+        draws = self._draws(Stream.RESPAWN, tick, worlds)
         for rank in range(int(n_due.max())):
             sel = n_due > rank
             b = worlds[sel]

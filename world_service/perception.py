@@ -1,7 +1,7 @@
 """What each agent perceives (spec section 3), batched, and the raw observation index.
 
-Directions come from lookup tables indexed by the offset (dx, dy), built once per grid
-size, so a batch of perceptions costs a few gathers.
+Distances and directions come from lookup tables indexed by the offset between two cells,
+built once per grid size, so a batch of perceptions costs a few gathers.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from .rules import BLUE, YELLOW
 
 N_RAW_OBSERVATIONS = 1024
 ABSENT = -1  # the observation of an agent slot that is not in the world
+_FAR = np.iinfo(np.int64).max
 
 
 def direction4(dx: int, dy: int) -> int:
@@ -34,16 +35,43 @@ def sector8(dx: int, dy: int) -> int:
     return int(np.round(np.degrees(np.arctan2(dx, -dy)) / 45.0)) % 8
 
 
+@dataclass(frozen=True)
+class _OffsetTables:
+    """Squared distance, dir4, sector8 and adjacency, indexed by a difference of cell codes.
+
+    A padded cell (px, py) has code py * S + px, with S wide enough that the difference of
+    two codes names the offset (dx, dy) uniquely; `offset` makes the index non-negative.
+    """
+
+    code: np.ndarray
+    offset: int
+    dist2: np.ndarray
+    dir4: np.ndarray
+    sector8: np.ndarray
+    adjacent: np.ndarray
+
+
 @lru_cache(maxsize=32)
-def _direction_tables(span_x: int, span_y: int) -> tuple[np.ndarray, np.ndarray]:
-    """DIR4 and SECTOR8 over offsets dx in [-span_x, span_x], dy in [-span_y, span_y]."""
-    d4 = np.zeros((2 * span_y + 1, 2 * span_x + 1), dtype=np.int64)
-    s8 = np.zeros_like(d4)
+def _offset_tables(width: int, height: int) -> _OffsetTables:
+    pw, ph = width + 2, height + 2
+    stride = 2 * pw - 1
+    cells = np.arange(pw * ph)
+    code = (cells // pw) * stride + cells % pw
+    span_x, span_y = pw - 1, ph - 1
+    size = (2 * span_y + 1) * stride
+    dist2 = np.zeros(size, dtype=np.int64)
+    dir4 = np.zeros(size, dtype=np.int64)
+    sect = np.zeros(size, dtype=np.int64)
+    adjacent = np.zeros(size, dtype=bool)
+    offset = span_y * stride + span_x
     for dy in range(-span_y, span_y + 1):
         for dx in range(-span_x, span_x + 1):
-            d4[dy + span_y, dx + span_x] = direction4(dx, dy)
-            s8[dy + span_y, dx + span_x] = sector8(dx, dy)
-    return d4.ravel(), s8.ravel()
+            i = dy * stride + dx + offset
+            dist2[i] = dx * dx + dy * dy
+            dir4[i] = direction4(dx, dy)
+            sect[i] = sector8(dx, dy)
+            adjacent[i] = max(abs(dx), abs(dy)) == 1
+    return _OffsetTables(code, offset, dist2, dir4, sect, adjacent)
 
 
 def raw_index(oa, cy, cb, ny, nb):
@@ -69,46 +97,43 @@ class Perception:
 
 def perceive(world: CubeWorld) -> Perception:
     """Every agent's perception of the current state."""
-    span_x, span_y = world.width + 1, world.height + 1
-    d4, s8 = _direction_tables(span_x, span_y)
-    stride = 2 * span_x + 1
-    ax = world.cell_x[world.agent_cell]  # (B, A); meaningless where the slot is absent
-    ay = world.cell_y[world.agent_cell]
+    tables = _offset_tables(world.width, world.height)
+    rows = np.arange(world.batch)[:, None]
+    code = tables.code[world.agent_cell]  # (B, A); meaningless where the slot is absent
     present = world.agent_present
     colour = world.agent_colour
 
-    # dir(oa): nearest present agent of the other colour, ties to the lowest id.
-    dx = ax[:, None, :] - ax[:, :, None]
-    dy = ay[:, None, :] - ay[:, :, None]
+    # dir(oa): nearest present agent of the other colour, ties to the lowest id (argmin).
+    diff = code[:, None, :] - code[:, :, None] + tables.offset  # [b, me, other]
     other = (colour[None, :] != colour[:, None]) & present[None, :]
-    d2 = np.where(other[None], dx * dx + dy * dy, np.iinfo(np.int64).max)
-    nearest = np.argmin(d2, axis=2)[..., None]
-    offset = (np.take_along_axis(dy, nearest, 2) + span_y) * stride + np.take_along_axis(dx, nearest, 2) + span_x
-    oa = np.where(other.any(axis=1)[None, :], d4[offset[..., 0]], 0)
+    nearest = np.argmin(np.where(other[None], tables.dist2[diff], _FAR), axis=2)
+    oa = tables.dir4[code[rows, nearest] - code + tables.offset]
+    oa = np.where(other.any(axis=1)[None, :], oa, 0)
 
+    senses = []
+    for c in (YELLOW, BLUE):
+        cells = world.cube_cell[:, world.cube_colour == c]  # (B, C_c)
+        if cells.shape[1] == 0:
+            zero = np.zeros_like(oa)
+            senses.append((zero, zero))
+            continue
+        on_grid = cells != NOT_ON_GRID
+        diff = tables.code[cells][:, None, :] - code[:, :, None] + tables.offset  # [b, me, cube]
+        if cells.shape[1] == 1:
+            closest = diff[:, :, 0]
+        else:
+            nearest = np.argmin(np.where(on_grid[:, None, :], tables.dist2[diff], _FAR), axis=2)
+            closest = np.take_along_axis(diff, nearest[..., None], axis=2)[..., 0]
+        any_cube = on_grid.any(axis=1)[:, None]
+        sector = np.where(any_cube, tables.sector8[closest], 0)
+        near = (tables.adjacent[diff] & on_grid[:, None, :]).any(axis=2).astype(np.int64)
+        senses.append((sector, near))
+    (cy, ny), (cb, nb) = senses
+    if present.all():
+        return Perception(oa, cy, cb, ny, nb)
     absent = ~present[None, :]
 
     def masked(a):
-        return np.where(absent, ABSENT, a.astype(np.int64))
+        return np.where(absent, ABSENT, a)
 
-    if world.n_cubes == 0:
-        zero = np.zeros_like(oa)
-        return Perception(masked(oa), masked(zero), masked(zero), masked(zero), masked(zero))
-    on_grid = world.cube_cell != NOT_ON_GRID  # (B, C)
-    cx = world.cell_x[world.cube_cell]
-    cyy = world.cell_y[world.cube_cell]
-    cdx = cx[:, None, :] - ax[:, :, None]  # (B, A, C)
-    cdy = cyy[:, None, :] - ay[:, :, None]
-    adjacent = (np.abs(cdx) <= 1) & (np.abs(cdy) <= 1)
-    cd2 = cdx * cdx + cdy * cdy
-    cube_offset = (cdy + span_y) * stride + cdx + span_x
-    per_colour = []
-    for c in (YELLOW, BLUE):
-        mine = on_grid & (world.cube_colour == c)[None, :]  # (B, C)
-        d2c = np.where(mine[:, None, :], cd2, np.iinfo(np.int64).max)
-        nearest = np.argmin(d2c, axis=2)[..., None]
-        sector = s8[np.take_along_axis(cube_offset, nearest, 2)[..., 0]]
-        any_cube = mine.any(axis=1)[:, None]
-        per_colour.append((np.where(any_cube, sector, 0), (adjacent & mine[:, None, :]).any(axis=2)))
-    (cy, ny), (cb, nb) = per_colour
     return Perception(masked(oa), masked(cy), masked(cb), masked(ny), masked(nb))

@@ -51,15 +51,16 @@ def test_hand_worked_steps():
     assert np.allclose(learner.trace(), 0.0)
 
 
+@pytest.mark.parametrize("try_ticks", [37, 1000])
 @pytest.mark.parametrize("beta", [0.0, 0.3, 0.9, 0.999])
-def test_lazy_trace_equals_the_dense_formula_over_long_random_runs(beta):
+def test_lazy_trace_equals_the_dense_formula_over_long_random_runs(beta, try_ticks):
     rng = np.random.default_rng(int(beta * 1000))
     n, n_obs, alpha = 5, 6, 0.1
     learner = Olpomdp(rng.normal(size=(n, n_obs, 3)), np.arange(n), np.arange(n), alpha, beta)
     theta = learner.theta.copy()
     z = np.zeros_like(theta)
     for tick in range(400):
-        if tick % 37 == 0:
+        if tick % try_ticks == 0:
             learner.begin_try(tick)
             z[:] = 0.0
         obs = rng.integers(0, n_obs, n)
