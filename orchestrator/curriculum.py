@@ -31,6 +31,7 @@ from importlib import resources
 from pathlib import Path
 
 from world_service.maps import MapError, WorldMap, parse_map
+from world_service.rules import alternating_colours, fits
 
 FORMAT_VERSION = 1
 
@@ -69,7 +70,7 @@ class Curriculum:
 def random_placement(width: int, height: int, agents: int, cubes: int, ticks: int, tries: int) -> Curriculum:
     """One experiment from random placement; agents and cubes alternate yellow, blue."""
     experiment = Experiment(ticks, tries, width, height, None, f"{width}x{height} random placement")
-    return Curriculum((experiment,), tuple(i % 2 for i in range(agents)), tuple(j % 2 for j in range(cubes)))
+    return Curriculum((experiment,), alternating_colours(agents), alternating_colours(cubes))
 
 
 def builtin(name: str) -> Path:
@@ -107,7 +108,7 @@ def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: 
         agent_colours = tuple(p.colour for p in first_map.agents)
         cube_colours = tuple(p.colour for p in first_map.cubes)
     elif agents is not None and cubes is not None:
-        agent_colours, cube_colours = tuple(i % 2 for i in range(agents)), tuple(j % 2 for j in range(cubes))
+        agent_colours, cube_colours = alternating_colours(agents), alternating_colours(cubes)
     else:
         raise CurriculumError(f"{source}: no experiment has a map, so the number of agents and cubes must be given")
     for i, e in enumerate(experiments):
@@ -117,7 +118,7 @@ def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: 
                 raise CurriculumError(f"{where}: its map's agents differ by colour from the first map's")
             if Counter(p.colour for p in e.start.cubes) != Counter(cube_colours):
                 raise CurriculumError(f"{where}: its map's cubes differ by colour from the first map's")
-        elif len(cube_colours) > (e.width - 2) * (e.height - 2) or len(agent_colours) + len(cube_colours) > e.width * e.height:
+        elif not fits(e.width, e.height, len(agent_colours), len(cube_colours)):
             raise CurriculumError(f"{where}: {len(agent_colours)} agents and {len(cube_colours)} cubes do not fit {e.width}x{e.height}")
     return Curriculum(tuple(experiments), agent_colours, cube_colours)
 

@@ -10,20 +10,15 @@ from agent_worker.learners import Olpomdp, TabularPolicy, UniformRandom
 from agent_worker.params import PolicyTables
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 from world_service.engine import CubeWorld
-from world_service.rules import Rules
+from world_service.rules import Rules, alternating_colours, fits
 
 from .curriculum import Curriculum
-from .inprocess import BatchedRun, learner_seeds
+from .inprocess import BatchedRun, learner_seeds, replica_seeds
 from .progress import Progress
 from .stats import Interval, mean_interval
 
 DEFAULT_ALPHA = 0.3
 DEFAULT_BETA = 0.8
-
-
-def alternating_colours(n: int) -> list[int]:
-    """Half of each colour: ids 0, 2, 4... yellow, 1, 3, 5... blue."""
-    return [i % 2 for i in range(n)]
 
 
 @dataclass(frozen=True)
@@ -42,11 +37,10 @@ class Population:
     def world(self) -> CubeWorld:
         if self.agents < 1 or self.cubes < 0 or self.batch < 1:
             raise ValueError("need at least one agent, no negative cube count and a batch of at least one")
-        if self.cubes > (self.width - 2) * (self.height - 2) or self.agents + self.cubes > self.width * self.height:
+        if not fits(self.width, self.height, self.agents, self.cubes):
             raise ValueError(f"{self.agents} agents and {self.cubes} cubes do not fit a {self.width}x{self.height} grid")
-        seeds = self.seed + np.arange(self.batch, dtype=np.uint64)
         return CubeWorld(
-            self.width, self.height, seeds, alternating_colours(self.agents), alternating_colours(self.cubes), self.rules
+            self.width, self.height, replica_seeds(self.seed, self.batch), alternating_colours(self.agents), alternating_colours(self.cubes), self.rules
         )
 
 
@@ -85,7 +79,7 @@ def train(
     through the curriculum's experiments; the learners carry over from one to the next."""
     if batch < 1 or window < 1:
         raise ValueError("batch and window must be positive")
-    seeds = seed + np.arange(batch, dtype=np.uint64)
+    seeds = replica_seeds(seed, batch)
     colours = np.asarray(curriculum.agent_colours, dtype=np.int8)
     n = batch * len(colours)
     if start_tables is None:

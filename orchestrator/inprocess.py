@@ -20,6 +20,13 @@ from world_service.maps import WorldMap
 from world_service.perception import perceive
 
 
+def replica_seeds(seed: int, batch: int) -> np.ndarray:
+    """World b of a batch runs with seed + b."""
+    if seed < 0:
+        raise ValueError(f"seeds are non-negative integers, got {seed}")
+    return seed + np.arange(batch, dtype=np.uint64)
+
+
 def learner_seeds(world: CubeWorld) -> tuple[np.ndarray, np.ndarray]:
     """Seeds and agent ids of the flattened (world, agent) rows a learner holds."""
     return np.repeat(world.seeds, world.n_agents), np.tile(np.arange(world.n_agents), world.batch)

@@ -7,7 +7,8 @@ import time
 
 
 class Progress:
-    """Reports `label: done/total (pct) eta` at most once a second, after the first two seconds."""
+    """Reports `label: done/total (pct) eta` after the first two seconds: on a terminal,
+    one line rewritten every second; otherwise (a log) a line every ten seconds."""
 
     def __init__(self, label: str, total: int, enabled: bool = True, stream=sys.stderr) -> None:
         self.label, self.total, self.enabled, self.stream = label, total, enabled, stream
@@ -16,7 +17,8 @@ class Progress:
 
     def update(self, done: int) -> None:
         now = time.monotonic()
-        if not self.enabled or now - self.start < 2.0 or now - self.last < 1.0:
+        every = 1.0 if self.stream.isatty() else 10.0
+        if not self.enabled or now - self.start < 2.0 or now - self.last < every:
             return
         self.last = now
         rate = done / (now - self.start)

@@ -30,6 +30,16 @@ class Rules:
             raise ValueError(f"respawn_delay must be >= 0, got {self.respawn_delay}")
 
 
+def alternating_colours(n: int) -> tuple[int, ...]:
+    """A roster of n with half of each colour: ids 0, 2, 4... yellow, 1, 3, 5... blue."""
+    return tuple(i % 2 for i in range(n))
+
+
+def fits(width: int, height: int, agents: int, cubes: int) -> bool:
+    """Whether random placement can put these objects on a width x height grid."""
+    return cubes <= (width - 2) * (height - 2) and agents + cubes <= width * height
+
+
 def parse_action(name: str) -> int:
     """'N', 'e', '2'... -> action index; a clear error on anything else."""
     text = name.strip().upper()
