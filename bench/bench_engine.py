@@ -24,9 +24,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from reference_model import RefWorld  # noqa: E402
+from tests.reference_model import RefWorld  # noqa: E402
 
 from agent_worker.learners import Olpomdp  # noqa: E402
 from agent_worker.params import PolicyTables, load  # noqa: E402

@@ -46,19 +46,19 @@ def _mix(x: np.ndarray) -> np.ndarray:
 
 def key(seed, *counters) -> np.ndarray:
     """Hash a seed and any number of counters (ints or integer arrays, broadcast) to uint64."""
-    with np.errstate(over="ignore"):
-        h = _mix(np.atleast_1d(np.asarray(seed, dtype=np.uint64)) + GOLDEN)
-        for c in counters:
-            c = np.atleast_1d(np.asarray(c).astype(np.uint64))
-            h = _mix(h + c * GOLDEN + GOLDEN)
+    h = _mix(np.atleast_1d(np.asarray(seed, dtype=np.uint64)) + GOLDEN)
+    for c in counters:
+        h = extend(h, c)
     return h
 
 
 def extend(h: np.ndarray, counter) -> np.ndarray:
-    """key(seed, *cs, counter) from h = key(seed, *cs), for hot loops that reuse a prefix."""
-    with np.errstate(over="ignore"):
-        c = np.atleast_1d(np.asarray(counter).astype(np.uint64))
-        return _mix(h + c * GOLDEN + GOLDEN)
+    """key(seed, *cs, counter) from h = key(seed, *cs), for hot loops that reuse a prefix.
+
+    Everything is a uint64 array (never a numpy scalar), so arithmetic wraps mod 2**64
+    silently, as the hash wants."""
+    c = np.atleast_1d(np.asarray(counter).astype(np.uint64))
+    return _mix(h + c * GOLDEN + GOLDEN)
 
 
 def uniform(k: np.ndarray) -> np.ndarray:

@@ -221,10 +221,11 @@ class CubeWorld:
         # Each candidate is enumerated once, from its west or north agent (action E or S).
         step = self.steps[acts]
         last = self.grid.shape[1] - 1
-        rows = self._rows[:, None]
-        v1 = self.grid[rows, cells + step]
-        v2 = self.grid[rows, np.minimum(cells + 2 * step, last)]
-        v3 = self.grid[rows, np.minimum(cells + 3 * step, last)]
+        grid = self.grid.reshape(-1)
+        base = self._rows[:, None] * self.grid.shape[1]
+        v1 = np.take(grid, base + cells + step)
+        v2 = np.take(grid, base + np.minimum(cells + 2 * step, last))
+        v3 = np.take(grid, base + np.minimum(cells + 3 * step, last))
         ok = ((acts == 1) | (acts == 2)) & (v1 >= CUBE_BASE) & (v2 >= CUBE_BASE) & (v3 >= 0) & (v3 < CUBE_BASE)
         if not ok.any():
             return fusions
@@ -232,7 +233,7 @@ class CubeWorld:
         c2 = np.where(ok, v2 - CUBE_BASE, 0)
         a2 = np.where(ok, v3, 0)
         ok &= self.cube_colour[c1] != self.cube_colour[c2]
-        ok &= actions[rows, a2] == (acts + 2) % 4
+        ok &= np.take(actions, self._rows[:, None] * self.n_agents + a2) == (acts + 2) % 4
         if self.rules.fusion_needs_both_agent_colours:
             ok &= self.agent_colour[a2] != self.agent_colour[present][None, :]
         worlds, slots = np.nonzero(ok)
@@ -314,22 +315,25 @@ class CubeWorld:
                 self._shift(worlds, agent_slot[worlds], here[worlds], step[worlds], run[worlds])
 
     def _shift(self, worlds, agent_slot, here, step, run) -> None:
-        """Move each run of objects one cell along `step`, farthest first, then the agent."""
+        """Move each run of objects one cell along `step`, then the agent into the first.
+
+        All the runs' objects are read before any is written, so each lands on the cell the
+        next one leaves (the agent on the first one's)."""
         grid = self.grid.reshape(-1)
-        cube_cell = self.cube_cell.reshape(-1)
-        agent_cell = self.agent_cell.reshape(-1)
-        for i in range(int(run.max(initial=0)), 0, -1):
-            sel = run >= i
-            b, s = worlds[sel], step[sel]
-            src = here[sel] + i * s
+        if run.any():
+            owner = np.repeat(np.arange(len(worlds)), run)
+            depth = np.arange(len(owner)) - np.repeat(np.cumsum(run) - run, run) + 1
+            s = step[owner]
+            src = here[owner] + depth * s
             obj = grid[src]
             grid[src + s] = obj
             cube = obj >= CUBE_BASE
-            cube_cell[b[cube] * self.n_cubes + obj[cube] - CUBE_BASE] += s[cube]
-            agent_cell[b[~cube] * self.n_agents + obj[~cube]] += s[~cube]
+            b = worlds[owner]
+            self.cube_cell.reshape(-1)[b[cube] * self.n_cubes + obj[cube] - CUBE_BASE] += s[cube]
+            self.agent_cell.reshape(-1)[b[~cube] * self.n_agents + obj[~cube]] += s[~cube]
         grid[here + step] = agent_slot - worlds * self.n_agents
         grid[here] = EMPTY
-        agent_cell[agent_slot] += step
+        self.agent_cell.reshape(-1)[agent_slot] += step
 
     def _respawn(self, tick: int) -> None:
         """Step 3: due cubes come back on random empty inner cells, in the order they left."""
@@ -358,11 +362,12 @@ class CubeWorld:
     @staticmethod
     def _pick_cells(free: np.ndarray, keys: np.ndarray) -> np.ndarray:
         """Per row, the m-th True cell of `free` (reading order), m = floor(u * count)."""
-        count = free.sum(axis=1)
+        rows, cells = np.nonzero(free)  # row by row, cells in order
+        count = np.bincount(rows, minlength=len(free))
         if (count == 0).any():
             raise ValueError("no free cell left to place an object on")
-        m = (uniform(keys) * count).astype(np.int64)
-        return np.argmax(np.cumsum(free, axis=1) > m[:, None], axis=1)
+        first = np.cumsum(count) - count
+        return cells[first + (uniform(keys) * count).astype(np.int64)]
 
 
 def _match_by_colour(placements, ids: np.ndarray, colours: np.ndarray, what: str) -> list[tuple[int, Placement]]:
@@ -377,4 +382,3 @@ def _match_by_colour(placements, ids: np.ndarray, colours: np.ndarray, what: str
             )
         pairs.extend(zip(owners.tolist(), mine))
     return pairs
-

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from reference_model import RefWorld
+from tests.reference_model import RefWorld
 
 from world_service.engine import CubeWorld
 from world_service.maps import Placement, WorldMap

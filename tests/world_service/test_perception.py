@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import world_of
+from tests.helpers import world_of
 
 from world_service.engine import CubeWorld
 from world_service.maps import Placement, WorldMap

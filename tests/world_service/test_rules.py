@@ -1,7 +1,7 @@
 """Scenario tests: one for every rule and option of spec section 2."""
 
 import numpy as np
-from conftest import step_names, world_of
+from tests.helpers import step_names, world_of
 
 from world_service.maps import render_map
 from world_service.perception import perceive

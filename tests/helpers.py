@@ -1,15 +1,10 @@
-"""Shared helpers: the reference model lives beside the tests, importable by name."""
-
-import sys
-from pathlib import Path
+"""Helpers shared by the tests."""
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from world_service.engine import CubeWorld  # noqa: E402
-from world_service.maps import parse_map  # noqa: E402
-from world_service.rules import Rules, parse_action  # noqa: E402
+from world_service.engine import CubeWorld
+from world_service.maps import parse_map
+from world_service.rules import Rules, parse_action
 
 
 def world_of(text: str, seed: int = 0, rules: Rules = Rules()) -> CubeWorld:
