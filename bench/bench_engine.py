@@ -1,10 +1,12 @@
 """Agent-steps per second with learning: the batched in-process path against a per-world loop.
 
-    python bench/bench_engine.py [--seconds S] [--params FILE]
+    python bench/bench_engine.py [--seconds S] [--rounds R] [--params FILE]
 
-Each configuration runs OLPOMDP learners on random-placement worlds (tries of 100 ticks)
-for about S seconds, batched, and the baseline, the tests' scalar reference model with one
-learner per world stepped in a plain Python loop, over the same worlds and policies.
+Each configuration runs OLPOMDP learners on random-placement worlds (tries of 100 ticks),
+batched, and the baseline, the tests' scalar reference model with one learner per world
+stepped in a plain Python loop, over the same worlds and policies: R rounds of S seconds
+each, alternating the two, and the median round of each is reported (these machines are
+noisy: rounds differ by up to a third).
 Policies start from tables learned in the 2-agent 2-cube curriculum (trained first, or
 read from --params), so that fusions, respawns and reward updates happen at the rate of
 a real run.  Both paths run in this process, on one core.
@@ -93,7 +95,8 @@ def loop_rate(population: Population, tables: PolicyTables, seconds: float) -> f
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=5.0, help="measuring time per path and configuration")
+    parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per round, path and configuration")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds; the median is reported")
     parser.add_argument("--params", help="2a2c tables to start from (default: train them first)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -105,8 +108,12 @@ def main() -> None:
     rows = []
     for width, height, agents, cubes, batch in CONFIGS:
         population = Population(width, height, agents, cubes, batch, seed=1)
-        rate, efficiency = batched_rate(population, tables, args.seconds)
-        baseline = loop_rate(population, tables, args.seconds)
+        rates, baselines = [], []
+        for _ in range(args.rounds):
+            rates.append(batched_rate(population, tables, args.seconds))
+            baselines.append(loop_rate(population, tables, args.seconds))
+        rate, efficiency = sorted(rates)[len(rates) // 2]
+        baseline = sorted(baselines)[len(baselines) // 2]
         rows.append({
             "world": f"{width}x{height}", "agents": agents, "cubes": cubes, "batch": batch,
             "batched_agent_steps_per_s": round(rate), "loop_agent_steps_per_s": round(baseline),

@@ -95,45 +95,41 @@ class Perception:
         return np.where(self.oa == ABSENT, ABSENT, index)
 
 
+def _towards(tables: _OffsetTables, me: np.ndarray, targets: np.ndarray, on_grid: np.ndarray | None,
+             directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For cell codes `me` (B, M) and `targets` (B, T): the direction to each one's nearest
+    target (lowest index on ties; 0, north, when none is on the grid), and all the offsets."""
+    diff = targets[:, None, :] - me[:, :, None] + tables.offset  # [b, me, target]
+    if targets.shape[1] == 0:
+        return np.zeros(me.shape, dtype=np.int64), diff
+    if targets.shape[1] == 1:
+        closest = diff[:, :, 0]
+    else:
+        dist2 = tables.dist2[diff]
+        if on_grid is not None:
+            dist2 = np.where(on_grid[:, None, :], dist2, _FAR)
+        closest = np.take_along_axis(diff, np.argmin(dist2, axis=2)[..., None], axis=2)[..., 0]
+    direction = directions[closest]
+    if on_grid is not None:
+        direction = np.where(on_grid.any(axis=1)[:, None], direction, 0)
+    return direction, diff
+
+
 def perceive(world: CubeWorld) -> Perception:
     """Every agent's perception of the current state."""
     tables = _offset_tables(world.width, world.height)
-    rows = np.arange(world.batch)[:, None]
     code = tables.code[world.agent_cell]  # (B, A); meaningless where the slot is absent
-    present = world.agent_present
-    colour = world.agent_colour
-
-    # dir(oa): nearest present agent of the other colour, ties to the lowest id (argmin).
-    diff = code[:, None, :] - code[:, :, None] + tables.offset  # [b, me, other]
-    other = (colour[None, :] != colour[:, None]) & present[None, :]
-    nearest = np.argmin(np.where(other[None], tables.dist2[diff], _FAR), axis=2)
-    oa = tables.dir4[code[rows, nearest] - code + tables.offset]
-    oa = np.where(other.any(axis=1)[None, :], oa, 0)
-
-    senses = []
-    for c in (YELLOW, BLUE):
-        cells = world.cube_cell[:, world.cube_colour == c]  # (B, C_c)
-        if cells.shape[1] == 0:
-            zero = np.zeros_like(oa)
-            senses.append((zero, zero))
+    fields = {name: np.full(code.shape, ABSENT, dtype=np.int64) for name in ("oa", "cy", "cb", "ny", "nb")}
+    cubes = [world.cube_cell[:, world.cube_colour == c] for c in (YELLOW, BLUE)]
+    for colour in (YELLOW, BLUE):
+        mine = np.flatnonzero(world.agent_present & (world.agent_colour == colour))
+        theirs = np.flatnonzero(world.agent_present & (world.agent_colour != colour))
+        if len(mine) == 0:
             continue
-        on_grid = cells != NOT_ON_GRID
-        diff = tables.code[cells][:, None, :] - code[:, :, None] + tables.offset  # [b, me, cube]
-        if cells.shape[1] == 1:
-            closest = diff[:, :, 0]
-        else:
-            nearest = np.argmin(np.where(on_grid[:, None, :], tables.dist2[diff], _FAR), axis=2)
-            closest = np.take_along_axis(diff, nearest[..., None], axis=2)[..., 0]
-        any_cube = on_grid.any(axis=1)[:, None]
-        sector = np.where(any_cube, tables.sector8[closest], 0)
-        near = (tables.adjacent[diff] & on_grid[:, None, :]).any(axis=2).astype(np.int64)
-        senses.append((sector, near))
-    (cy, ny), (cb, nb) = senses
-    if present.all():
-        return Perception(oa, cy, cb, ny, nb)
-    absent = ~present[None, :]
-
-    def masked(a):
-        return np.where(absent, ABSENT, a)
-
-    return Perception(masked(oa), masked(cy), masked(cb), masked(ny), masked(nb))
+        here = code[:, mine]
+        fields["oa"][:, mine], _ = _towards(tables, here, code[:, theirs], None, tables.dir4)
+        for (sector, near), cells in zip((("cy", "ny"), ("cb", "nb")), cubes):
+            on_grid = cells != NOT_ON_GRID
+            fields[sector][:, mine], diff = _towards(tables, here, tables.code[cells], on_grid, tables.sector8)
+            fields[near][:, mine] = (tables.adjacent[diff] & on_grid[:, None, :]).any(axis=2)
+    return Perception(**fields)
