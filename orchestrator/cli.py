@@ -187,16 +187,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_perceive)
 
     population = argparse.ArgumentParser(add_help=False)
-    population.add_argument("--agents", type=int, default=2, help="agents, half of each colour")
-    population.add_argument("--cubes", type=int, default=2, help="cubes, half of each colour")
+    population.add_argument("--size", type=int, help="a square grid of this side (sets --width and --height)")
+    population.add_argument("--agents", type=int, default=2,
+                            help="agents, half of each colour (a curriculum with maps brings its own)")
+    population.add_argument("--cubes", type=int, default=2,
+                            help="cubes, half of each colour (a curriculum with maps brings its own)")
     population.add_argument("--quiet", action="store_true", help="no progress line")
 
     p = sub.add_parser("train", parents=[rules, common, population], help="learn policies in-process")
     p.add_argument("--curriculum", help="curriculum file, or the name of a shipped one ('paper')")
     p.add_argument("--then-ticks", type=int, default=0,
                    help="with --curriculum: ticks of random placement on its last grid afterwards")
-    p.add_argument("--width", type=int, default=8)
-    p.add_argument("--height", type=int, default=8)
+    p.add_argument("--width", type=int, default=8, help="grid width, without --curriculum")
+    p.add_argument("--height", type=int, default=8, help="grid height, without --curriculum")
     p.add_argument("--ticks", type=int, default=100_000, help="without --curriculum: ticks of learning")
     p.add_argument("--try-ticks", type=int, default=100, help="ticks per try of random placement")
     p.add_argument("--batch", type=int, default=32, help="independent worlds learning side by side")
@@ -211,8 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", parents=[rules, common, population], help="measure fixed policies")
     p.add_argument("--params", help="learned tables (copied to agents by colour)")
     p.add_argument("--random", action="store_true", help="uniform random policies instead")
-    p.add_argument("--width", type=int, default=10)
-    p.add_argument("--height", type=int, default=10)
+    p.add_argument("--width", type=int, default=10, help="grid width")
+    p.add_argument("--height", type=int, default=10, help="grid height")
     p.add_argument("--series", type=int, default=100, help="series, each from a new random placement")
     p.add_argument("--ticks", type=int, default=1000, help="ticks per series")
     p.set_defaults(run=cmd_evaluate)
@@ -222,6 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "size", None) is not None:
+        args.width = args.height = args.size
     try:
         args.run(args)
     except (MapError, CurriculumError, ParamsFileError, UsageError, ValueError) as error:

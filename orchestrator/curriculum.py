@@ -119,7 +119,9 @@ def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: 
             if Counter(p.colour for p in e.start.cubes) != Counter(cube_colours):
                 raise CurriculumError(f"{where}: its map's cubes differ by colour from the first map's")
         elif not fits(e.width, e.height, len(agent_colours), len(cube_colours)):
-            raise CurriculumError(f"{where}: {len(agent_colours)} agents and {len(cube_colours)} cubes do not fit {e.width}x{e.height}")
+            raise CurriculumError(
+                f"{where}: {len(agent_colours)} agents and {len(cube_colours)} cubes do not fit {e.width}x{e.height}"
+            )
     return Curriculum(tuple(experiments), agent_colours, cube_colours)
 
 

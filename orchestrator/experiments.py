@@ -38,10 +38,12 @@ class Population:
         if self.agents < 1 or self.cubes < 0 or self.batch < 1:
             raise ValueError("need at least one agent, no negative cube count and a batch of at least one")
         if not fits(self.width, self.height, self.agents, self.cubes):
-            raise ValueError(f"{self.agents} agents and {self.cubes} cubes do not fit a {self.width}x{self.height} grid")
-        return CubeWorld(
-            self.width, self.height, replica_seeds(self.seed, self.batch), alternating_colours(self.agents), alternating_colours(self.cubes), self.rules
-        )
+            raise ValueError(
+                f"{self.agents} agents and {self.cubes} cubes do not fit a {self.width}x{self.height} grid"
+            )
+        seeds = replica_seeds(self.seed, self.batch)
+        return CubeWorld(self.width, self.height, seeds, alternating_colours(self.agents),
+                         alternating_colours(self.cubes), self.rules)
 
 
 @dataclass

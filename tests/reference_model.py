@@ -43,7 +43,7 @@ class RefWorld:
     tick: int = 0
 
     @classmethod
-    def from_map(cls, m: WorldMap, seed: int, rules: Rules = Rules()) -> "RefWorld":
+    def from_map(cls, m: WorldMap, seed: int, rules: Rules = Rules()) -> RefWorld:
         world = cls(m.width, m.height, seed, rules)
         for i, p in enumerate(m.agents):
             world.agents[i] = Thing(p.x, p.y, p.colour)
@@ -170,7 +170,7 @@ class RefWorld:
 
         def nearest(things):
             best = None
-            for ident, t in sorted(things.items()):
+            for _, t in sorted(things.items()):
                 d2 = (t.x - me.x) ** 2 + (t.y - me.y) ** 2
                 if best is None or d2 < best[0]:
                     best = (d2, t)

@@ -95,7 +95,7 @@ class CubeWorld:
         return extend(prefix if worlds is None else prefix[worlds], tick)
 
     @classmethod
-    def from_map(cls, world_map: WorldMap, seeds, rules: Rules = Rules()) -> "CubeWorld":
+    def from_map(cls, world_map: WorldMap, seeds, rules: Rules = Rules()) -> CubeWorld:
         world = cls(
             world_map.width,
             world_map.height,

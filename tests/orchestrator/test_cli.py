@@ -78,8 +78,8 @@ def test_train_then_evaluate(tmp_path):
     assert params.exists() and out["ticks"] == 2000 and len(out["curve"]["ticks"]) == 4
     learned = json.loads(igrl("evaluate", "--params", params, "--series", 4, "--ticks", 100, "--json").stdout)
     assert learned["series"] == 4 and set(learned["efficiency"]) == {"mean", "ci95", "n"}
-    random = json.loads(igrl("evaluate", "--random", "--series", 4, "--ticks", 100, "--json").stdout)
-    assert random["policy"] == "random"
+    random = json.loads(igrl("evaluate", "--random", "--size", 6, "--series", 4, "--ticks", 100, "--json").stdout)
+    assert random["policy"] == "random" and random["world"] == "6x6"
     curriculum = tmp_path / "c.toml"
     curriculum.write_text("[[experiment]]\nticks=6\ntries=20\nmap='''\n......\n.YybB.\n......\n'''\n")
     out = json.loads(igrl("train", "--curriculum", curriculum, "--then-ticks", 200, "--batch", 2,

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from tests.reference_model import RefWorld
 
+from tests.reference_model import RefWorld
 from world_service.engine import CubeWorld
 from world_service.maps import Placement, WorldMap
 from world_service.perception import perceive
@@ -68,7 +68,8 @@ def test_engine_matches_reference_tick_by_tick_on_generated_states():
             assert result.rewards[0].tolist() == [rewards[i] for i in range(len(actions))], case
             assert_same(engine, 0, ref)
             fusions += int(result.fusions[0])
-            moved = sum(o1 != o2 for o1, o2 in zip(before.agents + before.cubes, engine.snapshot().agents + engine.snapshot().cubes))
+            after = engine.snapshot()
+            moved = sum(o1 != o2 for o1, o2 in zip(before.agents + before.cubes, after.agents + after.cubes))
             long_pushes += moved >= 3
     # The generator must actually exercise the rules it checks.
     assert fusions > 100 and long_pushes > 1000, (fusions, long_pushes)

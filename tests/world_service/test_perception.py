@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from tests.helpers import world_of
 
+from tests.helpers import world_of
 from world_service.engine import CubeWorld
 from world_service.maps import Placement, WorldMap
 from world_service.perception import direction4, perceive, raw_index, sector8

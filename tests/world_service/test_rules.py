@@ -1,8 +1,8 @@
 """Scenario tests: one for every rule and option of spec section 2."""
 
 import numpy as np
-from tests.helpers import step_names, world_of
 
+from tests.helpers import step_names, world_of
 from world_service.maps import render_map
 from world_service.perception import perceive
 from world_service.rules import Rules
