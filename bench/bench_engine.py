@@ -5,8 +5,9 @@
 Each configuration runs OLPOMDP learners on random-placement worlds (tries of 100 ticks),
 batched, and the baseline, the tests' scalar reference model with one learner per world
 stepped in a plain Python loop, over the same worlds and policies: R rounds of S seconds
-each, alternating the two, and the median round of each is reported (these machines are
-noisy: rounds differ by up to a third).
+each, alternating the two.  The best and the median round of each are reported: these
+machines are shared and noisy (rounds differ by up to a third), and other tenants only
+ever slow a round down.
 Policies start from tables learned in the 2-agent 2-cube curriculum (trained first, or
 read from --params), so that fusions, respawns and reward updates happen at the rate of
 a real run.  Both paths run in this process, on one core.
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -95,7 +97,7 @@ def loop_rate(population: Population, tables: PolicyTables, seconds: float) -> f
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per round, path and configuration")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds; the median is reported")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds of each path")
     parser.add_argument("--params", help="2a2c tables to start from (default: train them first)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -104,25 +106,29 @@ def main() -> None:
     else:
         print("training 2a2c tables through the paper curriculum (16 worlds)...", file=sys.stderr)
         tables = train(load_curriculum("paper"), batch=16, seed=12345, progress=False).tables
+    if not args.json:
+        print(f"{'':24}{'batched agent-steps/s':>26}{'per-world loop':>22}{'speed-up':>10}")
+        print(f"{'':24}{'best':>13}{'median':>13}{'best':>11}{'median':>11}{'median':>10}")
     rows = []
     for width, height, agents, cubes, batch in CONFIGS:
         population = Population(width, height, agents, cubes, batch, seed=1)
-        rates, baselines = [], []
+        rates, baselines, efficiency = [], [], 0.0
         for _ in range(args.rounds):
-            rates.append(batched_rate(population, tables, args.seconds))
+            rate, efficiency = batched_rate(population, tables, args.seconds)
+            rates.append(rate)
             baselines.append(loop_rate(population, tables, args.seconds))
-        rate, efficiency = sorted(rates)[len(rates) // 2]
-        baseline = sorted(baselines)[len(baselines) // 2]
-        rows.append({
+        row = {
             "world": f"{width}x{height}", "agents": agents, "cubes": cubes, "batch": batch,
-            "batched_agent_steps_per_s": round(rate), "loop_agent_steps_per_s": round(baseline),
-            "speedup": round(rate / baseline, 1), "fusions_per_1000_ticks": round(efficiency, 1),
-        })
+            "batched_best": round(max(rates)), "batched_median": round(statistics.median(rates)),
+            "loop_best": round(max(baselines)), "loop_median": round(statistics.median(baselines)),
+            "fusions_per_1000_ticks": round(efficiency, 1),
+        }
+        row["speedup_median"] = round(row["batched_median"] / row["loop_median"], 1)
+        rows.append(row)
         if not args.json:
-            r = rows[-1]
-            print(f"{r['world']:>6} {agents:>3}a {cubes:>3}c B={batch:<5} batched {rate:>12,.0f} agent-steps/s"
-                  f"   loop {baseline:>9,.0f}   x{rate / baseline:>6.1f}   ({efficiency:.1f} fusions/1000 ticks)",
-                  flush=True)
+            print(f"{row['world']:>6} {agents:>3}a {cubes:>3}c B={batch:<7}{row['batched_best']:>13,}"
+                  f"{row['batched_median']:>13,}{row['loop_best']:>11,}{row['loop_median']:>11,}"
+                  f"{row['speedup_median']:>9}x   ({efficiency:.1f} fusions/1000 ticks)", flush=True)
     if args.json:
         print(json.dumps(rows, indent=2))
 

@@ -336,28 +336,35 @@ class CubeWorld:
         self.agent_cell.reshape(-1)[agent_slot] += step
 
     def _respawn(self, tick: int) -> None:
-        """Step 3: due cubes come back on random empty inner cells, in the order they left."""
+        """Step 3: due cubes come back on random empty inner cells, in the order they left.
+
+        The k-th cube of a world takes the m-th of the cells still empty; the empty cells
+        are listed once, and the m-th still empty is the m-th listed, skipping those taken."""
         due = (self.cube_cell == NOT_ON_GRID) & (self.cube_left_tick + self.rules.respawn_delay <= tick)
         if not due.any():
             return
         worlds = np.flatnonzero(due.any(axis=1))
+        due = due[worlds]
         order_of_leaving = self.cube_left_tick[worlds] * (2 * self.n_cubes) + self.cube_left_rank[worlds]
-        order_of_leaving = np.where(due[worlds], order_of_leaving, np.iinfo(np.int64).max)
-        queue = np.argsort(order_of_leaving, axis=1, kind="stable")
-        n_due = due[worlds].sum(axis=1)
+        queue = np.argsort(np.where(due, order_of_leaving, np.iinfo(np.int64).max), axis=1, kind="stable")
+        rows, cells = np.nonzero(self.inner & (self.grid[worlds] == EMPTY))
+        count = np.bincount(rows, minlength=len(worlds))
+        first = np.cumsum(count) - count
+        n_due = np.minimum(due.sum(axis=1), count)  # with no empty inner cell left, the rest wait
         draws = self._draws(Stream.RESPAWN, tick, worlds)
+        taken = np.empty((len(worlds), 0), dtype=np.int64)  # list positions taken, per world
         for rank in range(int(n_due.max())):
-            sel = n_due > rank
-            b = worlds[sel]
+            sel = np.flatnonzero(n_due > rank)
             cube = queue[sel, rank]
-            free = self.inner & (self.grid[b] == EMPTY)
-            has_room = free.any(axis=1)
-            if not has_room.all():  # no empty inner cell: this cube and the rest wait
-                n_due[np.flatnonzero(sel)[~has_room]] = 0
-                b, cube, free = b[has_room], cube[has_room], free[has_room]
-            cell = self._pick_cells(free, extend(draws[np.flatnonzero(sel)[has_room]], cube))
-            self.grid[b, cell] = CUBE_BASE + cube
-            self.cube_cell[b, cube] = cell
+            m = (uniform(extend(draws[sel], cube)) * (count[sel] - rank)).astype(np.int64)
+            for used in np.sort(taken[sel], axis=1).T:
+                m += m >= used
+            cell = cells[first[sel] + m]
+            self.grid[worlds[sel], cell] = CUBE_BASE + cube
+            self.cube_cell[worlds[sel], cube] = cell
+            column = np.full(len(worlds), np.iinfo(np.int64).max)
+            column[sel] = m
+            taken = np.column_stack([taken, column])
 
     @staticmethod
     def _pick_cells(free: np.ndarray, keys: np.ndarray) -> np.ndarray:
