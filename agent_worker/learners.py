@@ -80,6 +80,10 @@ class TabularPolicy:
         return np.take(self._table, rows, axis=0)
 
     def probabilities(self, observations: np.ndarray) -> np.ndarray:
+        if observations.shape != (self.n,):
+            raise ValueError(f"expected {self.n} observations, got shape {observations.shape}")
+        if self.n and (observations.min() < 0 or observations.max() >= self.n_obs):
+            raise ValueError(f"observations must lie in 0..{self.n_obs - 1}")
         return softmax(self._preferences(self._row0 + observations))
 
     def begin_try(self, tick: int) -> None:

@@ -70,7 +70,6 @@ class CubeWorld:
         self.cell_y = cell // self.pw - 1
         on_grid = (self.cell_x >= 0) & (self.cell_x < width) & (self.cell_y >= 0) & (self.cell_y < height)
         self.inner = (self.cell_x >= 1) & (self.cell_x < width - 1) & (self.cell_y >= 1) & (self.cell_y < height - 1)
-        # Cells a cube may not enter: border cells and walls.
         self._cube_blocked = np.tile(~self.inner, self.batch)  # border and wall, per flat cell
         self.steps = np.array([dx + dy * self.pw for dx, dy in ACTION_OFFSETS], dtype=np.int64)
         self._blank = np.where(on_grid, EMPTY, WALL).astype(np.int32)
@@ -202,6 +201,9 @@ class CubeWorld:
     def step(self, actions: np.ndarray) -> TickResult:
         """One tick of spec section 2 in every world; actions (B, A) are indices 0..3."""
         actions = np.asarray(actions, dtype=np.int64).reshape(self.batch, self.n_agents)
+        acting = actions[:, self.agent_present]
+        if acting.size and (acting.min() < 0 or acting.max() > 3):
+            raise ValueError("actions must be 0 (N), 1 (E), 2 (S) or 3 (W)")
         rewards = np.zeros((self.batch, self.n_agents))
         fused = np.zeros((self.batch, self.n_agents), dtype=bool)
         fusions = self._fuse(actions, rewards, fused)

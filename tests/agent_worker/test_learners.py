@@ -130,3 +130,12 @@ def test_gradient_estimate_agrees_with_finite_differences():
     estimate = (learner.theta - theta0).mean(axis=0) / (alpha * ticks)
     assert np.abs(estimate - fd).max() < 0.15 * np.abs(fd).max(), (estimate, fd)
     assert np.sign(estimate[0, 1] - estimate[0, 0]) == np.sign(fd[0, 1] - fd[0, 0])
+
+
+def test_observations_outside_the_table_are_refused():
+    learner = Olpomdp(np.zeros((2, 256, 4)), [0, 0], [0, 1], alpha=0.3, beta=0.8)
+    with pytest.raises(ValueError, match="0..255"):
+        learner.act(np.array([3, 256]), 0)
+    with pytest.raises(ValueError, match="expected 2 observations"):
+        learner.act(np.array([3]), 0)
+    assert np.array_equal(learner.theta, np.zeros((2, 256, 4)))

@@ -1,6 +1,7 @@
 """Scenario tests: one for every rule and option of spec section 2."""
 
 import numpy as np
+import pytest
 
 from tests.helpers import step_names, world_of
 from world_service.maps import render_map
@@ -308,3 +309,12 @@ def test_agents_join_and_leave_between_ticks():
     random_joiner = world.add_agent(1)
     assert world.agent_present.tolist() == [True, False, True, True]
     assert len(world.snapshot().agents) == 3 and random_joiner == 3
+
+
+def test_bad_actions_are_refused_and_change_nothing():
+    world = world_of(SIX_BY_THREE)
+    with pytest.raises(ValueError, match="actions must be 0"):
+        world.step(np.array([[1, 7]]))
+    with pytest.raises(ValueError):
+        world.step(np.array([[1, 3, 2]]))  # one action too many
+    assert rendered(world) == SIX_BY_THREE.replace(" ", "").lstrip("\n") and world.tick == 0
