@@ -187,21 +187,21 @@ def test_agents_walk_on_border_cells_but_never_off_the_grid():
 
 
 def test_a_push_off_the_grid_moves_nothing():
-    world = world_of("""
+    grid = """
         ....
         ..YB
         ....
-    """)
-    step_names(world, "E N")  # agent 1 would go north; order decides, so only check agent 0's push
-    snap = world.snapshot()
-    assert (snap.agents[0].x, snap.agents[0].y) in ((2, 1), (3, 1))
-    world = world_of("""
-        ....
-        ..YB
-        ....
-    """)
-    step_names(world, "E E")
+    """
+    world = world_of(grid)
+    step_names(world, "E E")  # both pushes would put blue off the grid
     assert rendered(world) == "....\n..YB\n....\n"
+    # Yellow first: its push fails, then blue goes north.  Blue first: yellow then steps east.
+    outcomes = set()
+    for seed in range(40):
+        world = world_of(grid, seed)
+        step_names(world, "E N")
+        outcomes.add(rendered(world))
+    assert outcomes == {"...B\n..Y.\n....\n", "...B\n...Y\n....\n"}
 
 
 # Agents 2 and 3 fuse; agents 0 and 1 step into the two freed inner cells: the 5x3 grid's
