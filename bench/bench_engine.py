@@ -49,7 +49,7 @@ TRY_TICKS = 100
 
 def learner_for(population: Population, tables: PolicyTables, world) -> Olpomdp:
     theta = tables.for_roster(world.agent_colour, world.batch).reshape(world.batch * world.n_agents, 256, 4)
-    return Olpomdp(theta, *learner_seeds(world), DEFAULT_ALPHA, DEFAULT_BETA)
+    return Olpomdp(theta, *learner_seeds(world.seeds, world.n_agents), DEFAULT_ALPHA, DEFAULT_BETA)
 
 
 def batched_rate(population: Population, tables: PolicyTables, seconds: float) -> tuple[float, float]:

@@ -88,7 +88,7 @@ def train(
         theta = np.zeros((n, N_REDUCED_OBSERVATIONS, N_ACTIONS))
     else:
         theta = start_tables.for_roster(colours, batch).reshape(n, N_REDUCED_OBSERVATIONS, N_ACTIONS)
-    learner = Olpomdp(theta, np.repeat(seeds, len(colours)), np.tile(np.arange(len(colours)), batch), alpha, beta)
+    learner = Olpomdp(theta, *learner_seeds(seeds, len(colours)), alpha, beta)
     curve = Curve(window)
     counted = np.zeros(batch, dtype=np.int64)
     elapsed = 0
@@ -130,7 +130,7 @@ def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1
     """Fixed policies (uniform random when `tables` is None): one series of `ticks` ticks
     from a random placement per world of the batch; efficiency = fusions per 1000 ticks."""
     world = population.world()
-    seeds, ids = learner_seeds(world)
+    seeds, ids = learner_seeds(world.seeds, world.n_agents)
     if tables is None:
         policy: TabularPolicy = UniformRandom(len(seeds), seeds, ids)
     else:

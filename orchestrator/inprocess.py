@@ -27,9 +27,9 @@ def replica_seeds(seed: int, batch: int) -> np.ndarray:
     return seed + np.arange(batch, dtype=np.uint64)
 
 
-def learner_seeds(world: CubeWorld) -> tuple[np.ndarray, np.ndarray]:
-    """Seeds and agent ids of the flattened (world, agent) rows a learner holds."""
-    return np.repeat(world.seeds, world.n_agents), np.tile(np.arange(world.n_agents), world.batch)
+def learner_seeds(seeds: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seeds and agent ids of the flattened (world, agent) rows a learner holds, row b * A + a."""
+    return np.repeat(seeds, n_agents), np.tile(np.arange(n_agents), len(seeds))
 
 
 @dataclass

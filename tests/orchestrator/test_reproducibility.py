@@ -28,7 +28,7 @@ NEAR_FUSION = parse_map("""
 def trajectory(seeds, tries=6, ticks=40):
     """Snapshots of every world after every tick, and the final tables, of a learning run."""
     world = CubeWorld(7, 7, seeds, [0, 1, 0, 1], [0, 1, 0, 1])
-    learner = Olpomdp(np.zeros((world.batch * 4, 256, 4)), *learner_seeds(world), alpha=1.0, beta=0.8)
+    learner = Olpomdp(np.zeros((world.batch * 4, 256, 4)), *learner_seeds(world.seeds, world.n_agents), alpha=1.0, beta=0.8)
     run = BatchedRun(world, learner)
     frames = []
     for i in range(tries):
@@ -63,7 +63,7 @@ def test_the_same_seed_gives_the_same_training_run():
 def test_an_agent_alone_fed_its_own_perceptions_reproduces_its_batched_self():
     """What a worker process will do: one table, its own observations and rewards."""
     world = CubeWorld(7, 7, SEED + np.arange(3), [0, 1, 1, 0], [0, 1, 1, 0])
-    learner = Olpomdp(np.zeros((12, 256, 4)), *learner_seeds(world), alpha=1.0, beta=0.9)
+    learner = Olpomdp(np.zeros((12, 256, 4)), *learner_seeds(world.seeds, world.n_agents), alpha=1.0, beta=0.9)
     seen = []  # per tick: (tick, raw perceptions, world actions, rewards)
     for i in range(20):
         if i % 2:
