@@ -29,7 +29,7 @@ import numpy as np
 from protocol.draws import Stream, extend, key, uniform
 
 from .maps import Placement, WorldMap
-from .rules import ACTION_OFFSETS, COLOUR_NAMES, Rules
+from .rules import ACTION_OFFSETS, BLUE, COLOUR_NAMES, YELLOW, Rules
 
 EMPTY = -1
 WALL = -2
@@ -349,9 +349,7 @@ class CubeWorld:
         due = due[worlds]
         order_of_leaving = self.cube_left_tick[worlds] * (2 * self.n_cubes) + self.cube_left_rank[worlds]
         queue = np.argsort(np.where(due, order_of_leaving, np.iinfo(np.int64).max), axis=1, kind="stable")
-        rows, cells = np.nonzero(self.inner & (self.grid[worlds] == EMPTY))
-        count = np.bincount(rows, minlength=len(worlds))
-        first = np.cumsum(count) - count
+        cells, count, first = _listed(self.inner & (self.grid[worlds] == EMPTY))
         n_due = np.minimum(due.sum(axis=1), count)  # with no empty inner cell left, the rest wait
         draws = self._draws(Stream.RESPAWN, tick, worlds)
         taken = np.empty((len(worlds), 0), dtype=np.int64)  # list positions taken, per world
@@ -371,18 +369,24 @@ class CubeWorld:
     @staticmethod
     def _pick_cells(free: np.ndarray, keys: np.ndarray) -> np.ndarray:
         """Per row, the m-th True cell of `free` (reading order), m = floor(u * count)."""
-        rows, cells = np.nonzero(free)  # row by row, cells in order
-        count = np.bincount(rows, minlength=len(free))
+        cells, count, first = _listed(free)
         if (count == 0).any():
             raise ValueError("no free cell left to place an object on")
-        first = np.cumsum(count) - count
         return cells[first + (uniform(keys) * count).astype(np.int64)]
+
+
+def _listed(free: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The True cells of each row of `free` as one list, row by row in reading order, with
+    each row's count and the list position of its first cell."""
+    rows, cells = np.nonzero(free)
+    count = np.bincount(rows, minlength=len(free))
+    return cells, count, np.cumsum(count) - count
 
 
 def _match_by_colour(placements, ids: np.ndarray, colours: np.ndarray, what: str) -> list[tuple[int, Placement]]:
     """Pair the k-th placement of each colour with the k-th id of that colour."""
     pairs = []
-    for colour in (0, 1):
+    for colour in (YELLOW, BLUE):
         mine = [p for p in placements if p.colour == colour]
         owners = ids[colours[ids] == colour]
         if len(mine) != len(owners):
