@@ -21,6 +21,7 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -36,6 +37,7 @@ from agent_worker.symmetry import reduce, world_action  # noqa: E402
 from orchestrator.curriculum import load_curriculum  # noqa: E402
 from orchestrator.experiments import DEFAULT_ALPHA, DEFAULT_BETA, Population, train  # noqa: E402
 from orchestrator.inprocess import BatchedRun, learner_seeds  # noqa: E402
+from world_service.perception import raw_index  # noqa: E402
 from tests.reference_model import RefWorld  # noqa: E402
 
 CONFIGS = [  # width, height, agents, cubes, batch
@@ -47,7 +49,7 @@ CONFIGS = [  # width, height, agents, cubes, batch
 TRY_TICKS = 100
 
 
-def learner_for(population: Population, tables: PolicyTables, world) -> Olpomdp:
+def learner_for(tables: PolicyTables, world) -> Olpomdp:
     theta = tables.for_roster(world.agent_colour, world.batch).reshape(world.batch * world.n_agents, 256, 4)
     return Olpomdp(theta, *learner_seeds(world.seeds, world.n_agents), DEFAULT_ALPHA, DEFAULT_BETA)
 
@@ -55,7 +57,7 @@ def learner_for(population: Population, tables: PolicyTables, world) -> Olpomdp:
 def batched_rate(population: Population, tables: PolicyTables, seconds: float) -> tuple[float, float]:
     """Agent-steps per second and fusions per 1000 ticks of the batched runner."""
     world = population.world()
-    run = BatchedRun(world, learner_for(population, tables, world))
+    run = BatchedRun(world, learner_for(tables, world))
     run.run_try(5)  # warm-up: lookup tables, first allocations
     ticks = fusions = 0
     start = time.perf_counter()
@@ -73,18 +75,13 @@ def loop_rate(population: Population, tables: PolicyTables, seconds: float) -> f
     b = 0
     while time.perf_counter() - start < seconds:
         # One try of one world: the reference model and that world's own learner.
-        one = Population(population.width, population.height, population.agents, population.cubes, 1,
-                         population.seed + b)
-        w1 = one.world()
+        w1 = replace(population, batch=1, seed=population.seed + b).world()
         w1.place_randomly()
         ref = RefWorld.from_map(w1.snapshot(0), int(w1.seeds[0]))
-        learner = learner_for(one, tables, w1)
+        learner = learner_for(tables, w1)
         learner.begin_try(0)
         for _ in range(TRY_TICKS):
-            raw = []
-            for i in sorted(ref.agents):
-                p = ref.perceive(i)
-                raw.append((((p["oa"] * 8 + p["cy"]) * 8 + p["cb"]) * 2 + p["ny"]) * 2 + p["nb"])
+            raw = [raw_index(**ref.perceive(i)) for i in sorted(ref.agents)]
             reduced, turns = reduce(np.array(raw))
             actions = world_action(learner.act(reduced, ref.tick), turns)
             rewards = ref.step(dict(enumerate(actions.tolist())))
