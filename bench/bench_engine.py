@@ -37,8 +37,8 @@ from agent_worker.symmetry import reduce, world_action  # noqa: E402
 from orchestrator.curriculum import load_curriculum  # noqa: E402
 from orchestrator.experiments import DEFAULT_ALPHA, DEFAULT_BETA, Population, train  # noqa: E402
 from orchestrator.inprocess import BatchedRun, learner_seeds  # noqa: E402
-from world_service.perception import raw_index  # noqa: E402
 from tests.reference_model import RefWorld  # noqa: E402
+from world_service.perception import raw_index  # noqa: E402
 
 CONFIGS = [  # width, height, agents, cubes, batch
     (8, 8, 2, 2, 1),

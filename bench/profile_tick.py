@@ -27,7 +27,8 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=1000)
     args = parser.parse_args()
     world = Population(8, 8, 2, 2, args.batch, seed=1).world()
-    learner = Olpomdp(np.zeros((world.batch * 2, 256, 4)), *learner_seeds(world.seeds, world.n_agents), alpha=0.3, beta=0.8)
+    seeds, ids = learner_seeds(world.seeds, world.n_agents)
+    learner = Olpomdp(np.zeros((world.batch * 2, 256, 4)), seeds, ids, alpha=0.3, beta=0.8)
     spent = dict.fromkeys(("begin try", "perceive", "reduce", "act", "rules", "learn"), 0.0)
     for tick in range(args.ticks):
         marks = [time.perf_counter()]

@@ -28,7 +28,8 @@ NEAR_FUSION = parse_map("""
 def trajectory(seeds, tries=6, ticks=40):
     """Snapshots of every world after every tick, and the final tables, of a learning run."""
     world = CubeWorld(7, 7, seeds, [0, 1, 0, 1], [0, 1, 0, 1])
-    learner = Olpomdp(np.zeros((world.batch * 4, 256, 4)), *learner_seeds(world.seeds, world.n_agents), alpha=1.0, beta=0.8)
+    seeds, ids = learner_seeds(world.seeds, world.n_agents)
+    learner = Olpomdp(np.zeros((world.batch * 4, 256, 4)), seeds, ids, alpha=1.0, beta=0.8)
     run = BatchedRun(world, learner)
     frames = []
     for i in range(tries):
