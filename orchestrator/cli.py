@@ -175,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="two agents of one colour may fuse cubes too")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--json", action="store_true", help="machine-readable output")
-    common.add_argument("--seed", type=int, default=0, help="run seed (world b of a batch runs with seed + b)")
+    common.add_argument("--seed", type=int, default=0, help="run seed (world b of a batch runs with world seed key(seed, WORLD, b), protocol/seeds.py)")
 
     p = sub.add_parser("step", parents=[rules, common], help="one tick of a map, printed as a map")
     p.add_argument("map", help="map file, or - for standard input")

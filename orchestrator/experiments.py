@@ -9,11 +9,12 @@ import numpy as np
 from agent_worker.learners import Olpomdp, TabularPolicy, UniformRandom
 from agent_worker.params import PolicyTables
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
+from protocol.seeds import world_seeds
 from world_service.engine import CubeWorld
 from world_service.rules import Rules, alternating_colours, fits
 
 from .curriculum import Curriculum
-from .inprocess import BatchedRun, learner_seeds, replica_seeds
+from .inprocess import BatchedRun, learner_seeds
 from .progress import Progress
 from .stats import Interval, mean_interval
 
@@ -31,7 +32,7 @@ class Population:
     cubes: int = 2
     batch: int = 64
     seed: int = 0
-    """World b of the batch runs with seed `seed + b`."""
+    """World b of the batch runs with world seed `protocol.seeds.world_seed(seed, b)`."""
     rules: Rules = field(default_factory=Rules)
 
     def world(self) -> CubeWorld:
@@ -41,7 +42,7 @@ class Population:
             raise ValueError(
                 f"{self.agents} agents and {self.cubes} cubes do not fit a {self.width}x{self.height} grid"
             )
-        seeds = replica_seeds(self.seed, self.batch)
+        seeds = world_seeds(self.seed, self.batch)
         return CubeWorld(self.width, self.height, seeds, alternating_colours(self.agents),
                          alternating_colours(self.cubes), self.rules)
 
@@ -77,11 +78,11 @@ def train(
     start_tables: PolicyTables | None = None,
     progress: bool = True,
 ) -> TrainResult:
-    """OLPOMDP in every agent of `batch` independent worlds (world b has seed seed + b),
+    """OLPOMDP in every agent of `batch` independent worlds (world b has world seed world_seed(seed, b)),
     through the curriculum's experiments; the learners carry over from one to the next."""
     if batch < 1 or window < 1:
         raise ValueError("batch and window must be positive")
-    seeds = replica_seeds(seed, batch)
+    seeds = world_seeds(seed, batch)
     colours = np.asarray(curriculum.agent_colours, dtype=np.int8)
     n = batch * len(colours)
     if start_tables is None:

@@ -19,12 +19,7 @@ from world_service.engine import CubeWorld
 from world_service.maps import WorldMap
 from world_service.perception import perceive
 
-
-def replica_seeds(seed: int, batch: int) -> np.ndarray:
-    """World b of a batch runs with seed + b."""
-    if seed < 0:
-        raise ValueError(f"seeds are non-negative integers, got {seed}")
-    return seed + np.arange(batch, dtype=np.uint64)
+__all__ = ["BatchedRun", "learner_seeds"]
 
 
 def learner_seeds(seeds: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]:

@@ -28,6 +28,7 @@ _TO_UNIT = 2.0**-53
 class Stream(IntEnum):
     """What a draw is for; the first counter after the seed."""
 
+    WORLD = 0  # counters: world index in the run (key(run seed, WORLD, b) is a world seed)
     ACTION = 1  # counters: agent id, tick
     MOVE_ORDER = 2  # counters: tick, agent id
     FUSION_ORDER = 3  # counters: tick, id of the candidate's west/north agent

@@ -11,10 +11,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from protocol.observations import N_RAW_OBSERVATIONS, raw_index
+
 from .engine import NOT_ON_GRID, CubeWorld
 from .rules import BLUE, YELLOW
 
-N_RAW_OBSERVATIONS = 1024
+__all__ = ["N_RAW_OBSERVATIONS", "ABSENT", "Perception", "perceive", "raw_index", "direction4", "sector8"]
 ABSENT = -1  # the observation of an agent slot that is not in the world
 _FAR = np.iinfo(np.int64).max
 
@@ -72,11 +74,6 @@ def _offset_tables(width: int, height: int) -> _OffsetTables:
             sect[i] = sector8(dx, dy)
             adjacent[i] = max(abs(dx), abs(dy)) == 1
     return _OffsetTables(code, offset, dist2, dir4, sect, adjacent)
-
-
-def raw_index(oa, cy, cb, ny, nb):
-    """The spec's raw observation index in 0..1023."""
-    return (((oa * 8 + cy) * 8 + cb) * 2 + ny) * 2 + nb
 
 
 @dataclass(frozen=True)
