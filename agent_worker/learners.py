@@ -1,15 +1,20 @@
 """Tabular softmax policies and the OLPOMDP learner (spec section 4), batched over N tables.
 
-The loop, per tick, for a learner over N independent agents (rows):
+A learner holds N independent agents (rows): the in-process runner gives one learner per
+agent id with one row per world, a worker process one learner with one row.  The loop:
 
+    learner.begin_try(tick)                       # a try (episode) starts: the trace is reset
     actions = learner.act(observations, tick)     # draw a_t ~ pi(s_t, .)
     ...the world steps...
     learner.observe(rewards)                      # r_{t+1}: trace and parameter update
 
-and `learner.begin_try(tick)` at the start of every try (episode).  Observations here are
-already whatever the table is indexed by (the cube world uses reduced observations, see
-`symmetry`).  Action draws are uniform(key(seed, ACTION, agent id, tick)), so an agent's
-actions depend only on (run seed, agent id, tick) and its own table.
+`agent_worker.step.AgentStep` drives it from the world's raw perceptions.  Observations
+are whatever the table is indexed by: `observation = "reduced"` (0..255, the symmetry
+reduction applied by AgentStep) or `"raw"` (0..1023).  Action draws are
+uniform(key(seed, ACTION, agent id, tick)), so an agent's actions depend only on (world
+seed, agent id, tick) and its own table.  `get_params` / `set_params` read and replace
+the tables (cloning, checkpoints); `config()` is what `agent_worker.registry` needs to
+build the same learner again.
 """
 
 from __future__ import annotations
@@ -21,17 +26,36 @@ import numpy as np
 
 from protocol.draws import Stream, extend, key, uniform
 
+from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
+
+DEFAULT_ALPHA = 0.3  # OLPOMDP's step size and trace decay, as tuned (docs/learner.md)
+DEFAULT_BETA = 0.8
+
 
 class Learner(Protocol):
     """What a runner needs of a learner of N agents."""
 
     n: int
+    name: str
+    observation: str  # "reduced" or "raw"
 
     def begin_try(self, tick: int) -> None: ...
 
     def act(self, observations: np.ndarray, tick: int) -> np.ndarray: ...
 
     def observe(self, rewards: np.ndarray) -> None: ...
+
+    def get_params(self) -> np.ndarray:
+        """The parameters, (N, n_obs, n_actions), as a new array."""
+        ...
+
+    def set_params(self, params: np.ndarray) -> None:
+        """Replace the parameters (same shape); any trace or other running state restarts."""
+        ...
+
+    def config(self) -> dict:
+        """The options this learner was built with (JSON-able), for `registry.make_learner`."""
+        ...
 
 
 # Row-wise operations on (N, n_actions) arrays are written column by column: numpy's axis-1
@@ -57,13 +81,26 @@ def sample(probabilities: np.ndarray, u: np.ndarray) -> np.ndarray:
     return action
 
 
+def check_table(theta: np.ndarray, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """Parameters as a float64 array (N, n_obs, n_actions), finite, of `shape` when given."""
+    theta = np.asarray(theta, dtype=np.float64)
+    if theta.ndim != 3:
+        raise ValueError(f"theta must have shape (N, n_obs, n_actions), got {theta.shape}")
+    if shape is not None and theta.shape != shape:
+        raise ValueError(f"parameters of shape {theta.shape} where {shape} is expected")
+    if not np.isfinite(theta).all():
+        raise ValueError("parameters hold non-finite values")
+    return theta
+
+
 class TabularPolicy:
     """softmax(theta[s, .]) over N tables of shape (n_obs, n_actions), never learning."""
 
+    name = "frozen"
+    observation = "reduced"
+
     def __init__(self, theta: np.ndarray, seeds, agent_ids) -> None:
-        theta = np.asarray(theta, dtype=np.float64)
-        if theta.ndim != 3:
-            raise ValueError(f"theta must have shape (N, n_obs, n_actions), got {theta.shape}")
+        theta = check_table(theta)
         self.n, self.n_obs, self.n_actions = theta.shape
         self._table = theta.reshape(self.n * self.n_obs, self.n_actions).copy()
         self._row0 = np.arange(self.n) * self.n_obs
@@ -79,35 +116,62 @@ class TabularPolicy:
     def _preferences(self, rows: np.ndarray) -> np.ndarray:
         return np.take(self._table, rows, axis=0)
 
-    def probabilities(self, observations: np.ndarray) -> np.ndarray:
+    def checked(self, observations) -> np.ndarray:
+        """Observations as an int64 array of N indices into the table, or a ValueError."""
+        observations = np.asarray(observations, dtype=np.int64)
         if observations.shape != (self.n,):
             raise ValueError(f"expected {self.n} observations, got shape {observations.shape}")
         if self.n and (observations.min() < 0 or observations.max() >= self.n_obs):
             raise ValueError(f"observations must lie in 0..{self.n_obs - 1}")
+        return observations
+
+    def probabilities(self, observations: np.ndarray) -> np.ndarray:
+        return self._probabilities_of(self.checked(observations))
+
+    def _probabilities_of(self, observations: np.ndarray) -> np.ndarray:
         return softmax(self._preferences(self._row0 + observations))
 
     def begin_try(self, tick: int) -> None:
         pass
 
     def act(self, observations: np.ndarray, tick: int) -> np.ndarray:
-        observations = np.asarray(observations, dtype=np.int64)
-        self._obs = observations
-        self._pi = self.probabilities(observations)
+        self._obs = self.checked(observations)
+        self._pi = self._probabilities_of(self._obs)
         self._actions = sample(self._pi, uniform(extend(self._draw_prefix, tick)))
         return self._actions
 
     def observe(self, rewards: np.ndarray) -> None:
         pass
 
+    def get_params(self) -> np.ndarray:
+        return self.theta.copy()
+
+    def set_params(self, params: np.ndarray) -> None:
+        self._table[:] = check_table(params, (self.n, self.n_obs, self.n_actions)).reshape(self._table.shape)
+
+    def config(self) -> dict:
+        return {}
+
 
 class UniformRandom(TabularPolicy):
-    """The untrained policy: every action with probability 1/n_actions."""
+    """The untrained policy: every action with probability 1/n_actions.  Its parameters
+    read as a zero table (what it would be cloned as); it stores none."""
 
-    def __init__(self, n: int, seeds, agent_ids, n_actions: int = 4) -> None:
+    name = "random"
+
+    def __init__(self, n: int, seeds, agent_ids, n_actions: int = N_ACTIONS) -> None:
         super().__init__(np.zeros((n, 1, n_actions)), seeds, agent_ids)
+        self.n_obs = N_REDUCED_OBSERVATIONS
 
-    def probabilities(self, observations: np.ndarray) -> np.ndarray:
+    @property
+    def theta(self) -> np.ndarray:
+        return np.zeros((self.n, self.n_obs, self.n_actions))
+
+    def _probabilities_of(self, observations: np.ndarray) -> np.ndarray:
         return np.full((len(observations), self.n_actions), 1.0 / self.n_actions)
+
+    def set_params(self, params: np.ndarray) -> None:
+        check_table(params, (self.n, self.n_obs, self.n_actions))  # accepted, and ignored
 
 
 class Olpomdp(TabularPolicy):
@@ -132,6 +196,7 @@ class Olpomdp(TabularPolicy):
     last gradient alone and theta is updated directly.
     """
 
+    name = "olpomdp"
     _CANCELLATION_BOUND = 1e6
     _SMALLEST_WEIGHT = 1e-250
 
@@ -139,20 +204,24 @@ class Olpomdp(TabularPolicy):
         super().__init__(theta, seeds, agent_ids)
         if not 0.0 <= beta < 1.0:
             raise ValueError(f"beta must lie in [0, 1), got {beta}")
-        if alpha < 0.0:
-            raise ValueError(f"alpha must be >= 0, got {alpha}")
+        if not 0.0 <= alpha <= 1e6:
+            raise ValueError(f"alpha must lie in [0, 1e6], got {alpha}")
         self.alpha, self.beta = float(alpha), float(beta)
+        # beta ** k for every k an epoch can last before renewal; w_t is a lookup.
+        last = int(np.log(self._SMALLEST_WEIGHT) / np.log(beta)) if beta > 0.0 else 0
+        self._powers = beta ** np.arange(last + 1, dtype=np.float64)
+        self._restart(self._table.copy())
+
+    def _restart(self, theta: np.ndarray) -> None:
+        """Parameters theta, a zero trace, a new epoch at tick 0."""
         # theta0, A and B of a row side by side: one gather, one cache miss, per agent and
         # tick.  A and B are zero outside the rows written this epoch.
-        self._state = np.zeros((len(self._table), 3, self.n_actions))
-        self._state[:, 0] = self._table
+        self._state = np.zeros((len(theta), 3, self.n_actions))
+        self._state[:, 0] = theta
         self._table = self._state[:, 0]
         self._written = np.zeros(len(self._table), dtype=bool)  # rows written this epoch
         self._e = np.zeros(self.n)
         self._epoch_tick = np.zeros(self.n, dtype=np.int64)
-        # beta ** k for every k an epoch can last before renewal; w_t is a lookup.
-        last = int(np.log(self._SMALLEST_WEIGHT) / np.log(beta)) if beta > 0.0 else 0
-        self._powers = beta ** np.arange(last + 1, dtype=np.float64)
         self._w = np.ones(self.n)
         self._last_grad = np.zeros((self.n, self.n_actions))  # the trace when beta = 0
         self._last_rows = np.zeros(0, dtype=np.int64)
@@ -231,6 +300,14 @@ class Olpomdp(TabularPolicy):
         self._state[rows] = state
         self._written[rows] = True
         self._e += rewards * self._w
+
+    # --- parameters
+    def set_params(self, params: np.ndarray) -> None:
+        theta = check_table(params, (self.n, self.n_obs, self.n_actions))
+        self._restart(theta.reshape(self.n * self.n_obs, self.n_actions))
+
+    def config(self) -> dict:
+        return {"alpha": self.alpha, "beta": self.beta}
 
     # --- inspection
     @property

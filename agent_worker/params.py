@@ -33,6 +33,8 @@ class PolicyTables:
     theta: np.ndarray  # (replicas, agents, 256, 4)
     colours: np.ndarray  # (agents,)
     meta: dict = field(default_factory=dict)
+    source: str = ""
+    """The file the tables were read from, if any."""
 
     def __post_init__(self) -> None:
         self.theta = np.asarray(self.theta, dtype=np.float64)
@@ -107,6 +109,6 @@ def load(path: str | os.PathLike) -> PolicyTables:
     if not np.issubdtype(theta.dtype, np.floating) or not np.isfinite(theta).all():
         raise fail("theta holds non-finite or non-float values")
     try:
-        return PolicyTables(theta, colours, meta)
+        return PolicyTables(theta, colours, meta, str(path))
     except ValueError as error:
         raise fail(str(error)) from None

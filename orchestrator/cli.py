@@ -6,21 +6,24 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from agent_worker import params
+from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA
 from agent_worker.params import ParamsFileError
+from agent_worker.registry import LearnerSpec
 from agent_worker.symmetry import reduce
 from world_service.engine import CubeWorld
 from world_service.maps import MapError, WorldMap, parse_map, render_map
 from world_service.perception import perceive
 from world_service.rules import ACTION_NAMES, COLOUR_NAMES, SECTOR_NAMES, Rules, parse_action
 
-from .curriculum import Curriculum, CurriculumError, Experiment, load_curriculum, random_placement
-from .experiments import DEFAULT_ALPHA, DEFAULT_BETA, Population, evaluate, train
+from .curriculum import Curriculum, CurriculumError, load_curriculum, random_placement
+from .evaluation import Population, evaluate
+from .progress import Progress
+from .training import RunConfig, train_in_process
 
 
 class UsageError(ValueError):
@@ -102,22 +105,22 @@ def curriculum_from(args: argparse.Namespace) -> Curriculum:
                                 args.ticks // args.try_ticks)
     curriculum = load_curriculum(args.curriculum, args.agents, args.cubes)
     if args.then_ticks:
-        last = curriculum.experiments[-1]
         tries, rest = divmod(args.then_ticks, args.try_ticks)
         if rest:
             raise UsageError(f"--then-ticks {args.then_ticks} is not a whole number of tries of {args.try_ticks}")
-        more = Experiment(args.try_ticks, tries, last.width, last.height, None,
-                          f"{last.width}x{last.height} random placement, learning goes on")
-        curriculum = replace(curriculum, experiments=curriculum.experiments + (more,))
+        curriculum = curriculum.then(args.try_ticks, tries)
     return curriculum
 
 
 def cmd_train(args: argparse.Namespace) -> None:
     curriculum = curriculum_from(args)
     start_tables = params.load(args.start) if args.start else None
+    config = RunConfig(curriculum, args.seed, args.batch, learner=LearnerSpec("olpomdp", {"alpha": args.alpha,
+                       "beta": args.beta}), rules=rules_from(args), window=args.window, start=start_tables)
     began = time.perf_counter()
-    result = train(curriculum, args.batch, args.seed, args.alpha, args.beta, rules_from(args), args.window,
-                   start_tables, progress=not args.quiet)
+    meter = Progress("train", curriculum.total_ticks, not args.quiet)
+    result = train_in_process(config, on_progress=lambda tick, curve: meter.update(tick))
+    meter.close()
     seconds = time.perf_counter() - began
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -149,7 +152,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         raise UsageError("give exactly one of --params FILE and --random")
     tables = None if args.random else params.load(args.params)
     population = Population(args.width, args.height, args.agents, args.cubes, args.series, args.seed, rules_from(args))
-    result = evaluate(population, tables, args.ticks, progress=not args.quiet)
+    result = evaluate(population, tables, args.ticks).efficiency
     policy = "random" if args.random else args.params
     data = {
         "policy": policy, "world": f"{args.width}x{args.height}", "agents": args.agents, "cubes": args.cubes,
@@ -175,7 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="two agents of one colour may fuse cubes too")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--json", action="store_true", help="machine-readable output")
-    common.add_argument("--seed", type=int, default=0, help="run seed (world b of a batch runs with world seed key(seed, WORLD, b), protocol/seeds.py)")
+    common.add_argument("--seed", type=int, default=0,
+                        help="run seed; world b of a batch runs with the world seed key(seed, WORLD, b) (protocol/seeds.py)")
 
     p = sub.add_parser("step", parents=[rules, common], help="one tick of a map, printed as a map")
     p.add_argument("map", help="map file, or - for standard input")

@@ -17,9 +17,21 @@
     tries = 75
     random = { width = 8, height = 8 }   # random placement instead of a map
 
-Every experiment has the same agents and cubes of each colour: the roster is fixed by
-the first experiment, and the k-th agent of a colour in a map's reading order is the
-roster's k-th agent of that colour.  Errors name the file, the experiment and the field.
+    [[experiment]]                       # the group grows: 8 agents, 4 cubes on 10x10
+    ticks = 100
+    tries = 100
+    random = { width = 10, height = 10 }
+    agents = 8                           # half of each colour (yellow, blue, yellow, ...)
+    cubes = 4
+
+Each experiment has a roster: a map's agents and cubes, or `agents` and `cubes` (random
+placement only), or else the roster of the experiment before it.  The group of agents only
+grows: an experiment with more agents of a colour than the one before it adds agents of
+that colour whose tables are copies of the learned ones, round robin (the j-th agent of
+colour c copies the (j mod n_c)-th agent of colour c present before the growth, n_c of
+them).  Cubes may change freely.  The k-th agent of a colour in a map's reading order is
+the group's k-th agent of that colour by id.  Errors name the file, the line of the
+experiment and the field.
 """
 
 from __future__ import annotations
@@ -31,9 +43,10 @@ from importlib import resources
 from pathlib import Path
 
 from world_service.maps import MapError, WorldMap, parse_map
-from world_service.rules import alternating_colours, fits
+from world_service.rules import COLOUR_NAMES, alternating_colours, fits
 
 FORMAT_VERSION = 1
+_EXPERIMENT_KEYS = {"name", "ticks", "tries", "map", "random", "agents", "cubes"}
 
 
 class CurriculumError(ValueError):
@@ -42,7 +55,8 @@ class CurriculumError(ValueError):
 
 @dataclass(frozen=True)
 class Experiment:
-    """`tries` tries of `ticks` ticks from `start` (a map) or from random placement."""
+    """`tries` tries of `ticks` ticks from `start` (a map) or from random placement, with
+    this roster of agent and cube colours."""
 
     ticks: int
     tries: int
@@ -50,27 +64,53 @@ class Experiment:
     height: int
     start: WorldMap | None = None
     name: str = ""
+    agent_colours: tuple[int, ...] = ()
+    cube_colours: tuple[int, ...] = ()
 
     @property
     def total_ticks(self) -> int:
         return self.ticks * self.tries
 
+    def as_dict(self) -> dict:
+        """The experiment as plain data (for the metadata of a run)."""
+        return {"name": self.name, "ticks": self.total_ticks, "ticks_per_try": self.ticks, "tries": self.tries,
+                "width": self.width,
+                "height": self.height, "map": self.start is not None,
+                "agents": len(self.agent_colours), "cubes": len(self.cube_colours)}
+
 
 @dataclass(frozen=True)
 class Curriculum:
     experiments: tuple[Experiment, ...]
-    agent_colours: tuple[int, ...]
-    cube_colours: tuple[int, ...]
+    source: str = ""
 
     @property
     def total_ticks(self) -> int:
         return sum(e.total_ticks for e in self.experiments)
 
+    @property
+    def agent_colours(self) -> tuple[int, ...]:
+        """The roster the curriculum starts with."""
+        return self.experiments[0].agent_colours
+
+    @property
+    def cube_colours(self) -> tuple[int, ...]:
+        return self.experiments[0].cube_colours
+
+    def then(self, ticks_per_try: int, tries: int) -> Curriculum:
+        """This curriculum followed by `tries` tries of random placement on its last grid."""
+        last = self.experiments[-1]
+        more = Experiment(ticks_per_try, tries, last.width, last.height, None,
+                          f"{last.width}x{last.height} random placement, learning goes on",
+                          last.agent_colours, last.cube_colours)
+        return Curriculum(self.experiments + (more,), self.source)
+
 
 def random_placement(width: int, height: int, agents: int, cubes: int, ticks: int, tries: int) -> Curriculum:
     """One experiment from random placement; agents and cubes alternate yellow, blue."""
-    experiment = Experiment(ticks, tries, width, height, None, f"{width}x{height} random placement")
-    return Curriculum((experiment,), alternating_colours(agents), alternating_colours(cubes))
+    experiment = Experiment(ticks, tries, width, height, None, f"{width}x{height} random placement",
+                            alternating_colours(agents), alternating_colours(cubes))
+    return Curriculum((experiment,), f"random placement {width}x{height}")
 
 
 def builtin(name: str) -> Path:
@@ -79,21 +119,36 @@ def builtin(name: str) -> Path:
 
 
 def load_curriculum(path: str | Path, agents: int | None = None, cubes: int | None = None) -> Curriculum:
-    """Read a curriculum file, or a builtin by name; random-only curricula take their
-    roster from `agents` and `cubes` (alternating colours)."""
+    """Read a curriculum file, or a builtin by name; a first experiment of random placement
+    without a roster takes it from `agents` and `cubes` (alternating colours)."""
     path = Path(path)
     if not path.exists() and not path.suffix and builtin(str(path)).exists():
         path = builtin(str(path))
     try:
-        data = tomllib.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+        data = tomllib.loads(text)
     except FileNotFoundError:
         raise CurriculumError(f"{path}: no such curriculum file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+    except IsADirectoryError:
+        raise CurriculumError(f"{path}: is a directory, not a curriculum file") from None
+    except PermissionError:
+        raise CurriculumError(f"{path}: not readable (permission denied)") from None
+    except OSError as error:
+        raise CurriculumError(f"{path}: cannot be read: {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise CurriculumError(f"{path}: not UTF-8 text (byte {error.start}); a curriculum is a TOML file") from None
+    except tomllib.TOMLDecodeError as error:
         raise CurriculumError(f"{path}: not valid TOML: {error}") from None
-    return parse_curriculum(data, str(path), agents, cubes)
+    return parse_curriculum(data, str(path), agents, cubes, _experiment_lines(text))
 
 
-def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: int | None = None) -> Curriculum:
+def _experiment_lines(text: str) -> list[int]:
+    """The line number of each [[experiment]] header, in order."""
+    return [n for n, line in enumerate(text.splitlines(), start=1) if line.strip().startswith("[[experiment]]")]
+
+
+def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: int | None = None,
+                     lines: list[int] | None = None) -> Curriculum:
     if data.get("version", FORMAT_VERSION) != FORMAT_VERSION:
         raise CurriculumError(f"{source}: version {data.get('version')!r}; this igrl reads version {FORMAT_VERSION}")
     unknown = set(data) - {"version", "experiment"}
@@ -102,27 +157,36 @@ def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: 
     raw = data.get("experiment")
     if not isinstance(raw, list) or not raw:
         raise CurriculumError(f"{source}: no [[experiment]] tables")
-    experiments = [_experiment(entry, f"{source}: experiment {i + 1}") for i, entry in enumerate(raw)]
-    first_map = next((e.start for e in experiments if e.start is not None), None)
-    if first_map is not None:
-        agent_colours = tuple(p.colour for p in first_map.agents)
-        cube_colours = tuple(p.colour for p in first_map.cubes)
-    elif agents is not None and cubes is not None:
-        agent_colours, cube_colours = alternating_colours(agents), alternating_colours(cubes)
-    else:
-        raise CurriculumError(f"{source}: no experiment has a map, so the number of agents and cubes must be given")
-    for i, e in enumerate(experiments):
-        where = f"{source}: experiment {i + 1}"
-        if e.start is not None:
-            if Counter(p.colour for p in e.start.agents) != Counter(agent_colours):
-                raise CurriculumError(f"{where}: its map's agents differ by colour from the first map's")
-            if Counter(p.colour for p in e.start.cubes) != Counter(cube_colours):
-                raise CurriculumError(f"{where}: its map's cubes differ by colour from the first map's")
-        elif not fits(e.width, e.height, len(agent_colours), len(cube_colours)):
+    lines = lines if lines is not None and len(lines) == len(raw) else None
+    roster: tuple[tuple[int, ...], tuple[int, ...]] | None = None
+    if agents is not None and cubes is not None:
+        roster = alternating_colours(agents), alternating_colours(cubes)
+    experiments = []
+    for i, entry in enumerate(raw):
+        where = f"{source}:{lines[i]}: experiment {i + 1}" if lines else f"{source}: experiment {i + 1}"
+        experiment = _experiment(entry, where, roster if i == 0 else _roster_of(experiments[-1]))
+        if experiments:
+            _check_growth(experiments[-1], experiment, where)
+        experiments.append(experiment)
+    return Curriculum(tuple(experiments), source)
+
+
+def _roster_of(e: Experiment) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    return e.agent_colours, e.cube_colours
+
+
+def _check_growth(before: Experiment, after: Experiment, where: str) -> None:
+    had, has = Counter(before.agent_colours), Counter(after.agent_colours)
+    for colour in sorted(set(had) | set(has)):
+        if has[colour] < had[colour]:
+            what = "its map's agents differ by colour from" if after.start is not None else "it has fewer agents than"
             raise CurriculumError(
-                f"{where}: {len(agent_colours)} agents and {len(cube_colours)} cubes do not fit {e.width}x{e.height}"
-            )
-    return Curriculum(tuple(experiments), agent_colours, cube_colours)
+                f"{where}: {what} the experiment before it: {has[colour]} {COLOUR_NAMES[colour]} where there "
+                f"were {had[colour]}; a curriculum's group of agents only grows")
+        if has[colour] > had[colour] and had[colour] == 0:
+            raise CurriculumError(
+                f"{where}: {has[colour]} {COLOUR_NAMES[colour]} agents where the experiment before it has none "
+                "to copy them from")
 
 
 def _positive_int(entry: dict, field: str, where: str) -> int:
@@ -132,28 +196,54 @@ def _positive_int(entry: dict, field: str, where: str) -> int:
     return value
 
 
-def _experiment(entry, where: str) -> Experiment:
+def _count(entry: dict, field: str, where: str, least: int) -> int:
+    value = entry[field]
+    if not isinstance(value, int) or isinstance(value, bool) or value < least:
+        raise CurriculumError(f"{where}: '{field}' must be an integer >= {least}, got {value!r}")
+    return value
+
+
+def _experiment(entry, where: str, roster) -> Experiment:
     if not isinstance(entry, dict):
         raise CurriculumError(f"{where}: not a table")
-    unknown = set(entry) - {"name", "ticks", "tries", "map", "random"}
+    unknown = set(entry) - _EXPERIMENT_KEYS
     if unknown:
-        raise CurriculumError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+        raise CurriculumError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; "
+                              f"known: {', '.join(sorted(_EXPERIMENT_KEYS))}")
     ticks, tries = _positive_int(entry, "ticks", where), _positive_int(entry, "tries", where)
-    name = str(entry.get("name", ""))
+    name = entry.get("name", "")
+    if not isinstance(name, str):
+        raise CurriculumError(f"{where}: 'name' must be a string, got {name!r}")
     if ("map" in entry) == ("random" in entry):
         raise CurriculumError(f"{where}: give exactly one of 'map' and 'random'")
     if "map" in entry:
+        if "agents" in entry or "cubes" in entry:
+            raise CurriculumError(f"{where}: 'agents' and 'cubes' go with 'random'; a map brings its own")
         if not isinstance(entry["map"], str):
             raise CurriculumError(f"{where}: 'map' must be a string of map lines")
         try:
             start = parse_map(entry["map"], f"{where} map")
         except MapError as error:
             raise CurriculumError(str(error)) from None
-        return Experiment(ticks, tries, start.width, start.height, start, name)
+        if not start.agents:
+            raise CurriculumError(f"{where}: its map has no agent; a curriculum needs agents to train")
+        return Experiment(ticks, tries, start.width, start.height, start, name,
+                          tuple(p.colour for p in start.agents), tuple(p.colour for p in start.cubes))
     size = entry["random"]
     if not isinstance(size, dict) or set(size) != {"width", "height"}:
         raise CurriculumError(f"{where}: 'random' must be {{ width = W, height = H }}")
     width, height = _positive_int(size, "width", where), _positive_int(size, "height", where)
     if width < 3 or height < 3:
         raise CurriculumError(f"{where}: random placement on {width}x{height}; the grid must be at least 3x3")
-    return Experiment(ticks, tries, width, height, None, name)
+    agent_colours, cube_colours = roster if roster is not None else (None, None)
+    if "agents" in entry:
+        agent_colours = alternating_colours(_count(entry, "agents", where, 1))
+    if "cubes" in entry:
+        cube_colours = alternating_colours(_count(entry, "cubes", where, 0))
+    if agent_colours is None or cube_colours is None:
+        raise CurriculumError(f"{where}: random placement with no map before it, so the number of agents and "
+                              "cubes must be given ('agents' and 'cubes', or --agents and --cubes)")
+    if not fits(width, height, len(agent_colours), len(cube_colours)):
+        raise CurriculumError(
+            f"{where}: {len(agent_colours)} agents and {len(cube_colours)} cubes do not fit {width}x{height}")
+    return Experiment(ticks, tries, width, height, None, name, agent_colours, cube_colours)

@@ -1,69 +1,113 @@
-"""The in-process runner: one batched engine and one batched learner, tick by tick.
+"""The in-process runtime: one batched engine, and one learner per agent id batched over
+the worlds, driven through the same agent-side step a worker process uses.
 
 It wraps exactly the pure cores the services wrap: `world_service.engine`,
-`world_service.perception` and `agent_worker.learners`, with the symmetry reduction
-done on the learner's side.  World b of the batch and its agents follow exactly the
-trajectory of a run of one world with seed seeds[b].
+`world_service.perception` and `agent_worker.step`.  World b of the batch and its agents
+follow exactly the trajectory of a run of that one world with seed seeds[b], and, with
+the same roster changes at the same ticks, of the multi-process run with that world seed.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-
 import numpy as np
 
-from agent_worker.learners import Learner
-from agent_worker.symmetry import reduce, world_action
+from agent_worker.registry import LearnerSpec, make_learner
+from agent_worker.step import AgentStep
 from world_service.engine import CubeWorld
 from world_service.maps import WorldMap
 from world_service.perception import perceive
-
-__all__ = ["BatchedRun", "learner_seeds"]
-
-
-def learner_seeds(seeds: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
-    """Seeds and agent ids of the flattened (world, agent) rows a learner holds, row b * A + a."""
-    return np.repeat(seeds, n_agents), np.tile(np.arange(n_agents), len(seeds))
+from world_service.rules import Rules
 
 
-@dataclass
-class BatchedRun:
-    """A batch of worlds with one learner row per (world, agent), row = b * A + agent."""
+class InProcessRuntime:
+    """`batch` worlds with these world seeds; see `orchestrator.runtime.Runtime`."""
 
-    world: CubeWorld
-    learner: Learner
+    def __init__(self, seeds, rules: Rules = Rules()) -> None:
+        self.seeds = np.atleast_1d(np.asarray(seeds, dtype=np.uint64)).copy()
+        self.batch = len(self.seeds)
+        self.rules = rules
+        self.world: CubeWorld | None = None
+        self.steps: dict[int, AgentStep] = {}
+        self.lineage: dict[int, dict] = {}
+        self._reward = np.zeros((self.batch, 0))  # (batch, agent slots): the last tick's rewards
+        self._starting: set[int] = set()  # agents whose next tick begins a try of their own
 
-    def __post_init__(self) -> None:
-        if self.learner.n != self.world.batch * self.world.n_agents:
-            raise ValueError(f"learner has {self.learner.n} rows, the batch {self.world.batch}x{self.world.n_agents}")
+    @property
+    def tick(self) -> int:
+        return 0 if self.world is None else self.world.tick
 
-    def tick(self) -> np.ndarray:
+    @property
+    def agents(self) -> dict[int, int]:
+        return {a: int(self.world.agent_colour[a]) for a in self.steps}
+
+    def configure(self, width: int, height: int, cube_colours, tick: int | None = None) -> None:
+        if self.world is None:
+            self.world = CubeWorld(width, height, self.seeds, [], cube_colours, self.rules)
+        else:
+            self.world = self.world.resized(width, height, cube_colours)
+        if tick is not None:
+            self.world.tick = tick
+
+    def _world(self) -> CubeWorld:
+        if self.world is None:
+            raise RuntimeError("configure the runtime's grid before adding agents or running")
+        return self.world
+
+    def add_agent(self, colour: int, learner: LearnerSpec, params: np.ndarray | None = None,
+                  lineage: dict | None = None) -> int:
+        world = self._world()
+        agent = world.n_agents
+        step = AgentStep(make_learner(learner, self.batch, self.seeds, agent, params))
+        world.add_agent(colour)
+        self.steps[agent] = step
+        self.lineage[agent] = dict(lineage or {})
+        self._reward = np.column_stack([self._reward, np.zeros(self.batch)])
+        self._starting.add(agent)
+        return agent
+
+    def remove_agent(self, agent: int) -> None:
+        if agent not in self.steps:
+            raise ValueError(f"no agent {agent} in the run")
+        self.steps.pop(agent).finish(self._reward[:, agent])
+        self._world().remove_agent(agent)
+
+    def params(self, agent: int) -> np.ndarray:
+        step = self.steps[agent]
+        step.finish(self._reward[:, agent])
+        return step.learner.get_params()
+
+    def learner(self, agent: int):
+        """The learner of an agent (batched over the worlds), for inspection."""
+        return self.steps[agent].learner
+
+    def tick_once(self) -> np.ndarray:
         """One tick in every world; returns fusions per world."""
-        world = self.world
-        reduced, turns = reduce(perceive(world).raw.ravel())
-        turned = self.learner.act(reduced, world.tick)
-        actions = world_action(turned, turns).reshape(world.batch, world.n_agents)
+        world = self._world()
+        raw = perceive(world).raw
+        actions = np.zeros((self.batch, world.n_agents), dtype=np.int64)
+        tick = world.tick
+        for agent, step in self.steps.items():
+            actions[:, agent] = step(raw[:, agent], self._reward[:, agent], agent in self._starting, tick)
+        self._starting.clear()
         result = world.step(actions)
-        self.learner.observe(result.rewards.ravel())
+        self._reward = result.rewards
         return result.fusions
 
-    def run_try(
-        self,
-        ticks: int,
-        start: WorldMap | None = None,
-        on_tick: Callable[[np.ndarray], None] | None = None,
-    ) -> np.ndarray:
-        """A try: `ticks` ticks from `start` (random placement when None); fusions per world."""
+    def begin_try(self, start: WorldMap | None) -> None:
+        world = self._world()
         if start is None:
-            self.world.place_randomly()
+            world.place_randomly()
         else:
-            self.world.load_map(start)
-        self.learner.begin_try(self.world.tick)
-        total = np.zeros(self.world.batch, dtype=np.int64)
-        for _ in range(ticks):
-            fusions = self.tick()
-            total += fusions
-            if on_tick is not None:
-                on_tick(fusions)
-        return total
+            world.load_map(start)
+        self._starting = set(self.steps)
+
+    def run_try(self, ticks: int, start: WorldMap | None) -> np.ndarray:
+        self.begin_try(start)
+        fusions = np.zeros((self.batch, ticks), dtype=np.int64)
+        for t in range(ticks):
+            fusions[:, t] = self.tick_once()
+        return fusions
+
+    def close(self) -> None:
+        for agent, step in self.steps.items():
+            step.finish(self._reward[:, agent])

@@ -1,4 +1,4 @@
-"""Means with 95% intervals over independent replicas."""
+"""Means with 95% intervals over independent samples."""
 
 from __future__ import annotations
 
@@ -14,29 +14,47 @@ _T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
 
 @dataclass(frozen=True)
 class Interval:
+    """A mean over n independent samples and its 95% interval (None when n < 2)."""
+
     mean: float
-    low: float
-    high: float
+    low: float | None
+    high: float | None
     n: int
 
     def as_dict(self) -> dict:
-        return {"mean": self.mean, "ci95": [self.low, self.high], "n": self.n}
+        ci = None if self.low is None else [self.low, self.high]
+        return {"mean": self.mean, "ci95": ci, "n": self.n}
 
     def __str__(self) -> str:
+        if self.low is None:
+            return f"{self.mean:.2f} (one sample, no interval)"
         return f"{self.mean:.2f} [{self.low:.2f}, {self.high:.2f}]"
 
 
 def t_quantile(df: int) -> float:
     if df < 1:
-        return float("nan")
+        raise ValueError("an interval needs at least two samples")
     return _T975[df - 1] if df <= len(_T975) else 1.96 + 2.4 / df
 
 
-def mean_interval(values) -> Interval:
-    """Mean and Student-t 95% interval of independent samples."""
+def mean_interval(values, floor: float | None = 0.0) -> Interval:
+    """Mean and Student-t 95% interval of independent samples, clipped below at `floor`
+    (counts and rates cannot be negative; None: no clipping)."""
     x = np.asarray(values, dtype=np.float64).ravel()
+    if len(x) == 0:
+        raise ValueError("no samples to average")
     mean = float(x.mean())
     if len(x) < 2:
-        return Interval(mean, float("nan"), float("nan"), len(x))
+        return Interval(mean, None, None, 1)
     half = t_quantile(len(x) - 1) * float(x.std(ddof=1)) / np.sqrt(len(x))
-    return Interval(mean, mean - half, mean + half, len(x))
+    low = mean - half if floor is None else max(floor, mean - half)
+    return Interval(mean, low, mean + half, len(x))
+
+
+def grouped_interval(values, groups, floor: float | None = 0.0) -> Interval:
+    """The interval over group means: samples that share a group (series played by the same
+    learned policies) are not independent, the groups are."""
+    values, groups = np.asarray(values, dtype=np.float64).ravel(), np.asarray(groups).ravel()
+    keys, index = np.unique(groups, return_inverse=True)
+    means = np.bincount(index, weights=values) / np.bincount(index)
+    return mean_interval(means, floor)

@@ -176,9 +176,18 @@ class CubeWorld:
         """The agent leaves every world; its id is never reused."""
         if not (0 <= agent < self.n_agents) or not self.agent_present[agent]:
             raise ValueError(f"no agent {agent} in the world")
-        self.grid[self._rows, self.agent_cell[:, agent]] = EMPTY
+        placed = self.agent_cell[:, agent] != NOT_ON_GRID
+        self.grid[self._rows[placed], self.agent_cell[placed, agent]] = EMPTY
         self.agent_cell[:, agent] = NOT_ON_GRID
         self.agent_present[agent] = False
+
+    def resized(self, width: int, height: int, cube_colours) -> CubeWorld:
+        """A world of another size and set of cubes, with these seeds, rules, tick and agent
+        ids (absent ones stay absent); nothing is placed until a map or random placement."""
+        world = CubeWorld(width, height, self.seeds, self.agent_colour, cube_colours, self.rules)
+        world.agent_present[:] = self.agent_present
+        world.tick = self.tick
+        return world
 
     def snapshot(self, b: int = 0) -> WorldMap:
         """World b as a map: agents and cubes in id order (absent and off-grid ones left out)."""

@@ -1,0 +1,75 @@
+"""Measuring fixed policies in-process: the Table 2 protocol (spec section 6).
+
+Series r plays from a new random placement in world r of the run seed; its agents copy
+learned replica r mod R (R replicas in the tables), by colour.  Series that share a replica
+are not independent, so the interval is taken over the replicas' means when R < series.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent_worker.params import PolicyTables
+from agent_worker.registry import LearnerSpec
+from protocol.seeds import world_seeds
+from world_service.rules import Rules, alternating_colours, fits
+
+from .inprocess import InProcessRuntime
+from .stats import Interval, grouped_interval
+
+
+@dataclass(frozen=True)
+class Population:
+    """`series` random-placement worlds of one size and roster (half of each colour)."""
+
+    width: int = 10
+    height: int = 10
+    agents: int = 2
+    cubes: int = 2
+    series: int = 100
+    seed: int = 0
+    rules: Rules = field(default_factory=Rules)
+
+    def __post_init__(self) -> None:
+        if self.agents < 1 or self.cubes < 0 or self.series < 1:
+            raise ValueError("need at least one agent, no negative cube count and at least one series")
+        if not fits(self.width, self.height, self.agents, self.cubes):
+            raise ValueError(
+                f"{self.agents} agents and {self.cubes} cubes do not fit a {self.width}x{self.height} grid")
+
+
+@dataclass(frozen=True)
+class Measure:
+    """Efficiency (fusions per 1000 ticks) of fixed policies over series."""
+
+    efficiency: Interval
+    series: int
+    replicas: int
+    """Independent learned replicas the series drew on (the interval's sample size)."""
+    per_series: np.ndarray
+
+    def as_dict(self) -> dict:
+        return {**self.efficiency.as_dict(), "series": self.series, "replicas": self.replicas}
+
+
+def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1000,
+             policy: LearnerSpec | None = None) -> Measure:
+    """Fixed policies: `tables` copied by colour (frozen), or, when None, `policy` (default:
+    uniform random), for one series of `ticks` ticks per world."""
+    if ticks < 1:
+        raise ValueError(f"a series lasts at least one tick, got {ticks}")
+    runtime = InProcessRuntime(world_seeds(population.seed, population.series), population.rules)
+    colours = alternating_colours(population.agents)
+    runtime.configure(population.width, population.height, alternating_colours(population.cubes))
+    if tables is None:
+        spec, theta, replicas = policy or LearnerSpec("random"), None, population.series
+    else:
+        spec, theta = LearnerSpec("frozen"), tables.for_roster(colours, population.series)
+        replicas = min(population.series, tables.theta.shape[0])
+    for i, colour in enumerate(colours):
+        runtime.add_agent(colour, spec, None if theta is None else theta[:, i])
+    per_series = runtime.run_try(ticks, None).sum(axis=1) * 1000.0 / ticks
+    groups = np.arange(population.series) % replicas
+    return Measure(grouped_interval(per_series, groups), population.series, replicas, per_series)

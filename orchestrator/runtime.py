@@ -1,0 +1,53 @@
+"""The one interface a curriculum loop drives, with two implementations: the in-process
+batched runtime (`orchestrator.inprocess`) and the multi-process one over zenoh
+(`orchestrator.zenoh_runtime`).  The loop, written once (`orchestrator.training`):
+
+    runtime.configure(width, height, cube_colours)       # a grid and its cubes; agents kept
+    a = runtime.add_agent(colour, learner, params)       # between ticks; returns the agent id
+    fusions = runtime.run_try(ticks, start)              # a try from a map (None: random placement)
+    theta = runtime.params(a)                            # (batch, n_obs, n_actions)
+    runtime.remove_agent(a)
+    runtime.close()
+
+A runtime holds `batch` independent worlds (the zenoh runtime one) with the world seeds
+`seeds`; agent ids are given in order of joining, from 0, and never reused.  `params`
+first lets the agent observe the reward of its last action, so reading parameters between
+tries gives the same numbers in both runtimes.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from agent_worker.registry import LearnerSpec
+from world_service.maps import WorldMap
+
+
+class Runtime(Protocol):
+    batch: int
+    seeds: np.ndarray
+    tick: int
+
+    @property
+    def agents(self) -> dict[int, int]:
+        """The present agents: id -> colour."""
+        ...
+
+    def configure(self, width: int, height: int, cube_colours, tick: int | None = None) -> None:
+        """A new grid and cubes (agents kept, placed at the next try); `tick` sets the clock."""
+        ...
+
+    def add_agent(self, colour: int, learner: LearnerSpec, params: np.ndarray | None = None,
+                  lineage: dict | None = None) -> int: ...
+
+    def remove_agent(self, agent: int) -> None: ...
+
+    def run_try(self, ticks: int, start: WorldMap | None) -> np.ndarray:
+        """Fusions per world and tick, (batch, ticks)."""
+        ...
+
+    def params(self, agent: int) -> np.ndarray: ...
+
+    def close(self) -> None: ...
