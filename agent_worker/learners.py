@@ -25,6 +25,7 @@ from typing import Protocol
 import numpy as np
 
 from protocol.draws import Stream, extend, key, uniform
+from protocol.observations import N_RAW_OBSERVATIONS
 
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 
@@ -102,6 +103,8 @@ class TabularPolicy:
     def __init__(self, theta: np.ndarray, seeds, agent_ids) -> None:
         theta = check_table(theta)
         self.n, self.n_obs, self.n_actions = theta.shape
+        if self.n_obs == N_RAW_OBSERVATIONS:  # a table over raw observations wants them raw
+            self.observation = "raw"
         self._table = theta.reshape(self.n * self.n_obs, self.n_actions).copy()
         self._row0 = np.arange(self.n) * self.n_obs
         seeds = np.broadcast_to(np.asarray(seeds, dtype=np.uint64), (self.n,))

@@ -1,7 +1,8 @@
 """Parameter tables as files: a versioned .npz, written atomically, checked on load.
 
-A file holds `theta` of shape (replicas, agents, 256, 4), the agents' colours, and a
-JSON `meta` object (how the tables were learned).  Loading a file that is not such a
+A file holds `theta` of shape (replicas, agents, 256, 4) (or 1024 rows, for learners of
+raw observations), the agents' colours, and a JSON `meta` object (how the tables were
+learned, and where each agent came from).  Loading a file that is not such a
 table, or of another version, raises ParamsFileError naming the file and the problem.
 """
 
@@ -16,14 +17,21 @@ from pathlib import Path
 
 import numpy as np
 
+from protocol.observations import N_RAW_OBSERVATIONS
+
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 
 FORMAT = "igrl-params"
 VERSION = 1
+TABLE_ROWS = (N_REDUCED_OBSERVATIONS, N_RAW_OBSERVATIONS)  # tables over reduced or raw observations
 
 
 class ParamsFileError(ValueError):
     """A parameter file that cannot be used; the message says which and why."""
+
+
+class OutputPathError(ValueError):
+    """A place where an output file cannot be written; the message says why."""
 
 
 @dataclass
@@ -39,11 +47,12 @@ class PolicyTables:
     def __post_init__(self) -> None:
         self.theta = np.asarray(self.theta, dtype=np.float64)
         self.colours = np.asarray(self.colours, dtype=np.int8)
-        expected = (N_REDUCED_OBSERVATIONS, N_ACTIONS)
-        if self.theta.ndim != 4 or self.theta.shape[2:] != expected:
-            raise ValueError(f"theta must have shape (replicas, agents, 256, 4), got {self.theta.shape}")
+        if self.theta.ndim != 4 or self.theta.shape[2] not in TABLE_ROWS or self.theta.shape[3] != N_ACTIONS:
+            raise ValueError(f"theta must have shape (replicas, agents, 256 or 1024, 4), got {self.theta.shape}")
         if self.colours.shape != (self.theta.shape[1],):
             raise ValueError(f"{self.theta.shape[1]} agents but {self.colours.size} colours")
+        if self.colours.size and not np.isin(self.colours, (0, 1)).all():
+            raise ValueError(f"agent colours are 0 (yellow) or 1 (blue), got {sorted(set(self.colours.tolist()))}")
 
     def for_roster(self, colours, replicas: int) -> np.ndarray:
         """Tables for `replicas` worlds of a roster: agent i of colour c takes a copy of the
@@ -54,7 +63,9 @@ class PolicyTables:
         for c in np.unique(colours):
             learned = np.flatnonzero(self.colours == c)
             if len(learned) == 0:
-                raise ValueError(f"no learned agent of colour {c} to copy")
+                name, where = ("yellow", "blue")[int(c)], self.source or "the given tables"
+                raise ValueError(f"{where}: no learned {name} agent to copy for the {name} agents (it holds "
+                                 f"{len(self.colours)} agent(s), none {name})")
             wanted = np.flatnonzero(colours == c)
             source[wanted] = learned[np.arange(len(wanted)) % len(learned)]
         worlds = np.arange(replicas) % self.theta.shape[0]
@@ -66,6 +77,9 @@ def save(path: str | os.PathLike, tables: PolicyTables) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; a params file is as readable as any other
         with os.fdopen(fd, "wb") as f:
             np.savez(
                 f,
@@ -88,6 +102,10 @@ def load(path: str | os.PathLike) -> PolicyTables:
     def fail(why: str) -> ParamsFileError:
         return ParamsFileError(f"{path}: {why}")
 
+    if Path(path).is_dir():
+        raise fail("is a directory, not a parameter file")
+    if Path(path).exists() and not zipfile.is_zipfile(path):
+        raise fail("not an igrl parameter file (those are .npz archives written by igrl train, run or worker)")
     try:
         with np.load(path, allow_pickle=False) as data:
             names = set(data.files)
@@ -102,6 +120,8 @@ def load(path: str | os.PathLike) -> PolicyTables:
             theta, colours, meta = data["theta"], data["colours"], json.loads(str(data["meta"]))
     except FileNotFoundError:
         raise fail("no such file") from None
+    except PermissionError:
+        raise fail("not readable (permission denied)") from None
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as error:
         if isinstance(error, ParamsFileError):
             raise
@@ -112,3 +132,39 @@ def load(path: str | os.PathLike) -> PolicyTables:
         return PolicyTables(theta, colours, meta, str(path))
     except ValueError as error:
         raise fail(str(error)) from None
+
+
+def check_output(path: str | None, option: str) -> Path | None:
+    """An output file that can be written: not a directory, in a directory that exists (or is
+    created now) and takes a new file.  Checked by writing and removing a probe file."""
+    if path is None:
+        return None
+    if path == "":
+        raise OutputPathError(f"{option}: an empty path; give a file name such as runs/p.npz")
+    target = Path(path)
+    if target.is_dir():
+        raise OutputPathError(f"{option} {path}: is a directory; give a file name inside it")
+    parent = target.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise OutputPathError(f"{option} {path}: {_first_file(parent)} is a file, not a directory") from None
+    except OSError as error:
+        raise OutputPathError(f"{option} {path}: cannot create the directory {parent}: {error.strerror}") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise OutputPathError(f"{option} {path}: cannot write in {parent}: {error.strerror}") from None
+    if target.exists() and not os.access(target, os.W_OK):
+        raise OutputPathError(f"{option} {path}: exists and is not writable")
+    return target
+
+
+def _first_file(path: Path) -> Path:
+    """The first component of `path` that exists and is not a directory."""
+    for part in reversed([path, *path.parents]):
+        if part.exists() and not part.is_dir():
+            return part
+    return path

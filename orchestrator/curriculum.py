@@ -24,6 +24,9 @@
     agents = 8                           # half of each colour (yellow, blue, yellow, ...)
     cubes = 4
 
+A curriculum may continue another: `continues = "paper"` (a shipped name, or a file path
+relative to this one) plays that curriculum's experiments first, then this file's.
+
 Each experiment has a roster: a map's agents and cubes, or `agents` and `cubes` (random
 placement only), or else the roster of the experiment before it.  The group of agents only
 grows: an experiment with more agents of a colour than the one before it adds agents of
@@ -139,7 +142,14 @@ def load_curriculum(path: str | Path, agents: int | None = None, cubes: int | No
         raise CurriculumError(f"{path}: not UTF-8 text (byte {error.start}); a curriculum is a TOML file") from None
     except tomllib.TOMLDecodeError as error:
         raise CurriculumError(f"{path}: not valid TOML: {error}") from None
-    return parse_curriculum(data, str(path), agents, cubes, _experiment_lines(text))
+    base = None
+    if "continues" in data:
+        name = data.pop("continues")
+        if not isinstance(name, str):
+            raise CurriculumError(f"{path}: 'continues' must name a curriculum, got {name!r}")
+        nearby = path.parent / name
+        base = load_curriculum(nearby if nearby.suffix and nearby.exists() else name, agents, cubes)
+    return parse_curriculum(data, str(path), agents, cubes, _experiment_lines(text), base)
 
 
 def _experiment_lines(text: str) -> list[int]:
@@ -148,7 +158,7 @@ def _experiment_lines(text: str) -> list[int]:
 
 
 def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: int | None = None,
-                     lines: list[int] | None = None) -> Curriculum:
+                     lines: list[int] | None = None, base: Curriculum | None = None) -> Curriculum:
     if data.get("version", FORMAT_VERSION) != FORMAT_VERSION:
         raise CurriculumError(f"{source}: version {data.get('version')!r}; this igrl reads version {FORMAT_VERSION}")
     unknown = set(data) - {"version", "experiment"}
@@ -161,10 +171,10 @@ def parse_curriculum(data: dict, source: str, agents: int | None = None, cubes: 
     roster: tuple[tuple[int, ...], tuple[int, ...]] | None = None
     if agents is not None and cubes is not None:
         roster = alternating_colours(agents), alternating_colours(cubes)
-    experiments = []
+    experiments = list(base.experiments) if base is not None else []
     for i, entry in enumerate(raw):
         where = f"{source}:{lines[i]}: experiment {i + 1}" if lines else f"{source}: experiment {i + 1}"
-        experiment = _experiment(entry, where, roster if i == 0 else _roster_of(experiments[-1]))
+        experiment = _experiment(entry, where, _roster_of(experiments[-1]) if experiments else roster)
         if experiments:
             _check_growth(experiments[-1], experiment, where)
         experiments.append(experiment)

@@ -247,7 +247,7 @@ def _grow(runtime: Runtime, learner: LearnerSpec, experiment: Experiment, lineag
         if len(have) >= wanted:
             continue
         source = sources[colour][len(have) % len(sources[colour])]
-        info = {"cloned_from": source, "at_tick": tick, "experiment": experiment.name}
+        info = {"cloned_from": source, "at_tick": tick, "experiment": experiment.name or "unnamed"}
         agent = runtime.add_agent(colour, learner, runtime.params(source), info)
         lineage[agent] = info
         have.append(agent)

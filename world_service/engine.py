@@ -35,6 +35,7 @@ EMPTY = -1
 WALL = -2
 CUBE_BASE = 1 << 20
 NOT_ON_GRID = -1
+NO_ACTION = -1
 
 
 @dataclass(frozen=True)
@@ -208,11 +209,13 @@ class CubeWorld:
     # ------------------------------------------------------------------ a tick
 
     def step(self, actions: np.ndarray) -> TickResult:
-        """One tick of spec section 2 in every world; actions (B, A) are indices 0..3."""
+        """One tick of spec section 2 in every world; actions (B, A) are indices 0..3, or
+        NO_ACTION for an agent that does not act this tick (late for its deadline): like a
+        fused agent, it stays put and can still be pushed."""
         actions = np.asarray(actions, dtype=np.int64).reshape(self.batch, self.n_agents)
         acting = actions[:, self.agent_present]
-        if acting.size and (acting.min() < 0 or acting.max() > 3):
-            raise ValueError("actions must be 0 (N), 1 (E), 2 (S) or 3 (W)")
+        if acting.size and (acting.min() < NO_ACTION or acting.max() > 3):
+            raise ValueError("actions must be 0 (N), 1 (E), 2 (S), 3 (W) or NO_ACTION (-1)")
         rewards = np.zeros((self.batch, self.n_agents))
         fused = np.zeros((self.batch, self.n_agents), dtype=bool)
         fusions = self._fuse(actions, rewards, fused)
@@ -302,7 +305,7 @@ class CubeWorld:
         blocked = self._cube_blocked
         for slot in range(order.shape[1]):
             agent_slot = slot_base + order[:, slot]
-            acting = ~fused.reshape(-1)[agent_slot]
+            acting = ~fused.reshape(-1)[agent_slot] & (actions.reshape(-1)[agent_slot] != NO_ACTION)
             here = cell_base + agent_cell[agent_slot]
             step = self.steps[actions.reshape(-1)[agent_slot]]
             # Scan the run of occupied cells from here + step; `bad` if a cube would reach a border.

@@ -38,7 +38,8 @@ def test_a_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     "content, message",
     [
-        (b"not a zip at all", "not a readable parameter file"),
+        (b"not a zip at all", "not an igrl parameter file"),
+        (b"\x93NUMPY random bytes after a .npy magic", "not an igrl parameter file"),
         (None, "no such file"),
     ],
 )
@@ -60,7 +61,7 @@ def test_wrong_contents_are_named(tmp_path):
     with pytest.raises(ParamsFileError, match="version 99"):
         load(path)
     np.savez(path, format="igrl-params", version=1, theta=np.zeros((1, 2, 100, 4)), colours=[0, 1], meta="{}")
-    with pytest.raises(ParamsFileError, match=r"shape \(replicas, agents, 256, 4\)"):
+    with pytest.raises(ParamsFileError, match=r"shape \(replicas, agents, 256 or 1024, 4\)"):
         load(path)
     np.savez(path, format="igrl-params", version=1, theta=np.full((1, 2, 256, 4), np.nan), colours=[0, 1], meta="{}")
     with pytest.raises(ParamsFileError, match="non-finite"):
@@ -74,5 +75,7 @@ def test_copies_to_a_larger_roster_go_by_colour_and_replica():
     for world, replica in ((0, 0), (1, 1), (2, 0)):
         for agent in range(6):
             assert np.array_equal(theta[world, agent], t.theta[replica, agent % 2])
-    with pytest.raises(ValueError, match="no learned agent of colour 1"):
+    with pytest.raises(ValueError, match="no learned blue agent to copy"):
         PolicyTables(np.zeros((1, 1, 256, 4)), [0]).for_roster([0, 1], 1)
+    with pytest.raises(ValueError, match="colours are 0 .yellow. or 1 .blue., got \\[0, 5\\]"):
+        PolicyTables(np.zeros((1, 2, 256, 4)), [0, 5])

@@ -91,4 +91,4 @@ def test_evaluate_refuses_a_bad_parameter_file(tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"garbage")
     proc = igrl("evaluate", "--params", bad, check=False)
-    assert proc.returncode == 2 and f"{bad}: not a readable parameter file" in proc.stderr
+    assert proc.returncode == 2 and f"{bad}: not an igrl parameter file" in proc.stderr

@@ -1,0 +1,1 @@
+"""The `igrl` subcommands, one module per family; `orchestrator.cli` parses and dispatches."""

@@ -1,0 +1,81 @@
+"""What several subcommands share: reading maps, writing output, the shared options."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from protocol.arguments import float_in, int_in
+from world_service.command import add_rules_arguments, rules_from
+from world_service.maps import MapError, WorldMap, parse_map
+
+from ..checks import DEFAULT_MEMORY_LIMIT_GB, check_grid, finite_json
+
+__all__ = ["add_rules_arguments", "rules_from", "read_map", "emit", "add_seed", "add_population",
+           "add_memory_limit", "grid_of"]
+
+
+def read_map(source: str) -> WorldMap:
+    """A map file ('-': standard input); every failure names the file and the place."""
+    if source == "-":
+        return parse_map(sys.stdin.read(), "<stdin>")
+    path = Path(source)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise MapError(f"{source}: no such map file") from None
+    except IsADirectoryError:
+        raise MapError(f"{source}: is a directory, not a map file") from None
+    except PermissionError:
+        raise MapError(f"{source}: not readable (permission denied)") from None
+    except OSError as error:
+        raise MapError(f"{source}: cannot be read: {error.strerror or error}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data[:error.start].count(b"\n") + 1
+        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
+        raise MapError(f"{source}:{line}:{column}: not UTF-8 text (byte 0x{data[error.start]:02x}); a map is "
+                       "lines of . Y B y b") from None
+    if "\x00" in text:
+        line = text[:text.index("\x00")].count("\n") + 1
+        raise MapError(f"{source}:{line}: a NUL character: this is a binary file, not a map")
+    world_map = parse_map(text, source)
+    check_grid(world_map.width, world_map.height, source)
+    return world_map
+
+
+def emit(args: argparse.Namespace, data, text: str) -> None:
+    """JSON (never NaN or Infinity) with --json, else the text."""
+    print(json.dumps(finite_json(data), indent=2, allow_nan=False) if args.json else text)
+
+
+def add_seed(parser: argparse.ArgumentParser, what: str = "run seed") -> None:
+    parser.add_argument("--seed", type=int_in(0, 2**64 - 1), default=0,
+                        help=f"{what}; world b of a batch plays the world seed key(seed, WORLD, b) "
+                             "(protocol/seeds.py)")
+
+
+def add_population(parser: argparse.ArgumentParser, width: int, height: int) -> None:
+    group = parser.add_argument_group("grid and group")
+    group.add_argument("--size", type=int_in(3), help="a square grid of this side (sets --width and --height)")
+    group.add_argument("--width", type=int_in(3), default=width, help="grid width")
+    group.add_argument("--height", type=int_in(3), default=height, help="grid height")
+    group.add_argument("--agents", type=int_in(1), default=2,
+                       help="agents, half of each colour (a curriculum with maps brings its own)")
+    group.add_argument("--cubes", type=int_in(0), default=2,
+                       help="cubes, half of each colour (a curriculum with maps brings its own)")
+
+
+def add_memory_limit(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--max-memory", type=float_in(0.01, 1e6), default=DEFAULT_MEMORY_LIMIT_GB, metavar="GB",
+                        help="refuse runs estimated to need more memory than this")
+
+
+def grid_of(args: argparse.Namespace) -> tuple[int, int]:
+    if getattr(args, "size", None) is not None:
+        args.width = args.height = args.size
+    check_grid(args.width, args.height, "--width/--height")
+    return args.width, args.height

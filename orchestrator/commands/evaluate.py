@@ -1,0 +1,48 @@
+"""`igrl evaluate`: fixed policies measured by the Table 2 protocol (spec section 6)."""
+
+from __future__ import annotations
+
+import argparse
+
+from agent_worker import params
+from protocol.arguments import int_in
+
+from ..checks import UsageError, check_memory
+from ..evaluation import Population, evaluate
+from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
+
+
+def add_parsers(sub, formatter) -> None:
+    p = sub.add_parser("evaluate", formatter_class=formatter, help="measure fixed policies")
+    p.add_argument("--params", help="learned tables (copied to agents by colour, replica r to series r mod R)")
+    p.add_argument("--random", action="store_true", help="uniform random policies instead")
+    add_population(p, 10, 10)
+    p.add_argument("--series", type=int_in(1), default=100, help="series, each from a new random placement")
+    p.add_argument("--ticks", type=int_in(1), default=1000, help="ticks per series")
+    p.add_argument("--json", action="store_true", help="machine-readable output (docs/cli.md)")
+    p.add_argument("--quiet", action="store_true", help="(kept for symmetry with train; evaluate prints no progress)")
+    add_seed(p, "seed of the series' worlds")
+    add_memory_limit(p)
+    add_rules_arguments(p)
+    p.set_defaults(run=evaluate_command)
+
+
+def evaluate_command(args: argparse.Namespace) -> int:
+    if (args.params is None) == (not args.random):
+        raise UsageError("give exactly one of --params FILE and --random")
+    width, height = grid_of(args)
+    population = Population(width, height, args.agents, args.cubes, args.series, args.seed, rules_from(args))
+    check_memory(args.series, args.agents, width, height, False, args.max_memory, "--series or --agents")
+    tables = None if args.random else params.load(args.params)
+    measure = evaluate(population, tables, args.ticks)
+    policy = "random" if args.random else args.params
+    data = {
+        "policy": policy, "world": f"{width}x{height}", "width": width, "height": height,
+        "agents": args.agents, "cubes": args.cubes, "series": args.series, "ticks": args.ticks, "seed": args.seed,
+        "replicas": measure.replicas, "efficiency": measure.efficiency.as_dict(),
+    }
+    grouped = f", interval over {measure.replicas} learned replicas" if measure.replicas < args.series else ""
+    text = (f"{policy}: {args.agents} agents, {args.cubes} cubes, {width}x{height}, {args.series} series of "
+            f"{args.ticks} ticks{grouped}: {measure.efficiency} fusions per 1000 ticks (mean [95% CI])")
+    emit(args, data, text)
+    return 0

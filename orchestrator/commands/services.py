@@ -1,0 +1,134 @@
+"""`igrl world`, `igrl worker` (the two services by hand), `igrl attach` (one more agent
+into a run that is going) and `igrl watch` (a run live in the terminal)."""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agent_worker import command as worker_command
+from agent_worker.params import PolicyTables, save
+from agent_worker.worker import run_worker
+from protocol import messages as m
+from protocol.arguments import endpoint, float_in, int_in, run_id
+from protocol.keys import Keys
+from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, open_session
+from world_service import command as world_command
+
+from ..checks import UsageError
+
+
+def add_parsers(sub, formatter) -> None:
+    p = sub.add_parser("world", formatter_class=formatter, help="the world service alone (python -m world_service)")
+    world_command.add_arguments(p)
+    p.set_defaults(run=world_command.run)
+
+    p = sub.add_parser("worker", formatter_class=formatter, help="one agent worker (python -m agent_worker)")
+    worker_command.add_arguments(p)
+    p.set_defaults(run=worker_command.run)
+
+    p = sub.add_parser("attach", formatter_class=formatter,
+                       help="one more agent into a run that is going, in this process")
+    p.add_argument("run_id", metavar="RUN", type=run_id, help="the run's id (igrl run --run-id)")
+    worker_command.add_arguments(p, with_run=False)
+    p.add_argument("--copy-from", type=int_in(0), metavar="AGENT",
+                   help="start from the current table of this live agent of the run")
+    p.set_defaults(run=attach)
+
+    p = sub.add_parser("watch", formatter_class=formatter, help="a run live: metrics, events and the grid")
+    p.add_argument("run_id", metavar="RUN", type=run_id, help="the run's id")
+    p.add_argument("--connect", type=endpoint, action="append", metavar="ENDPOINT",
+                   help=f"the world's endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--grid", action="store_true", help="also show the grid (switches the world's view stream on)")
+    p.add_argument("--seconds", type=float_in(0.1, 1e7), default=None, help="stop after this long (default: Ctrl-C)")
+    p.add_argument("--once", action="store_true", help="print the next metrics and exit")
+    p.set_defaults(run=watch)
+
+
+def attach(args: argparse.Namespace) -> int:
+    args.run = args.run_id
+    if args.copy_from is not None:
+        if args.params:
+            raise UsageError("give at most one of --params and --copy-from")
+        theta, source = copied_policy(args)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "start.npz"
+            save(path, PolicyTables(theta[None, None], [args.colour], {}))
+            args.params, args.params_agent = str(path), 0
+            args.lineage = {**source, **args.lineage}
+            config = worker_command.config_from(args)
+    else:
+        config = worker_command.config_from(args)
+    return run_worker(config)
+
+
+def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
+    """The current table of a live agent, asked from its worker's policy queryable."""
+    keys = Keys(args.run)
+    with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:
+        time.sleep(0.2)  # let gossip find the worker
+        for reply in session.get(keys.policy(args.copy_from), payload=m.encode(m.PolicyGet()), timeout=10):
+            if reply.ok is None:
+                continue
+            answer = m.decode(reply.ok.payload.to_bytes(), m.Policy, m.Failed)
+            if isinstance(answer, m.Failed):
+                raise UsageError(f"agent {args.copy_from} of run {args.run} refused: {answer.reason}")
+            theta = np.frombuffer(answer.params, dtype="<f8").reshape(answer.shape).copy()
+            return theta, {"cloned_from": args.copy_from, "run": args.run, "at_tick": answer.tick,
+                           "parent_lineage": answer.lineage}
+    raise UsageError(f"no agent {args.copy_from} answered in run {args.run} at "
+                     f"{', '.join(args.connect or [DEFAULT_ENDPOINT])}")
+
+
+def watch(args: argparse.Namespace) -> int:
+    keys = Keys(args.run_id)
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:
+        subscriptions = [session.declare_subscriber(k, inbox.put) for k in (keys.metrics, keys.events)]
+        if args.grid:
+            subscriptions.append(session.declare_subscriber(keys.view, inbox.put))
+            _control(session, keys, "view", on=True)
+        due = None if args.seconds is None else time.monotonic() + args.seconds
+        grid, shown = "", 0.0
+        try:
+            while due is None or time.monotonic() < due:
+                try:
+                    sample = inbox.get(timeout=0.5)
+                except queue.Empty:
+                    continue
+                message = m.decode(sample.payload.to_bytes(), m.Metrics, m.Event, m.View)
+                if isinstance(message, m.View):
+                    grid = message.map
+                    if time.monotonic() - shown > 0.2:
+                        sys.stdout.write("\033[H\033[J" + grid if sys.stdout.isatty() else grid + "\n")
+                        shown = time.monotonic()
+                elif isinstance(message, m.Event):
+                    print(f"tick {message.tick}: agent {message.agent} ({m.COLOURS[message.colour]}) {message.kind}"
+                          + (f": {message.reason}" if message.reason else ""))
+                else:
+                    efficiency = "-" if message.efficiency is None else f"{message.efficiency:.1f}"
+                    rejected = sum(message.rejections.values())
+                    print(f"tick {message.tick}: {message.ticks_per_second:,.0f} ticks/s, {message.agents} agents, "
+                          f"{message.fusions} fusions, {efficiency} fusions/1000 ticks (last 1000), "
+                          f"{message.missed} missed deadlines, {rejected} messages rejected", flush=True)
+                    if args.once:
+                        break
+        except KeyboardInterrupt:
+            pass
+        finally:
+            if args.grid:
+                _control(session, keys, "view", on=False)
+            for s in subscriptions:
+                s.undeclare()
+    return 0
+
+
+def _control(session, keys: Keys, op: str, **args) -> None:
+    for _ in session.get(keys.control, payload=m.encode(m.Control(op, args)), timeout=5):
+        pass

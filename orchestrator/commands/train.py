@@ -1,0 +1,301 @@
+"""`igrl train` (in-process, batched) and `igrl run` (multi-process over zenoh): one job,
+the same options, the same curriculum loop, the same output files.
+
+Everything is checked before the first tick: option ranges, the curriculum, the sizes
+against the memory limit, the output paths.  During the run the params file (`--out`)
+is rewritten atomically every `--checkpoint-every` ticks as a checkpoint; the first
+SIGINT or SIGTERM finishes the current try, writes a checkpoint and exits with status 130;
+`--resume OUT` continues exactly where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from agent_worker import params
+from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA
+from agent_worker.params import OutputPathError
+from agent_worker.registry import LearnerSpec, available, factory, make_learner
+from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
+from protocol.arguments import endpoint, float_in, int_in, run_id
+from protocol.session import DEFAULT_ENDPOINT, free_loopback_endpoint
+from world_service.rules import fits
+
+from ..checks import UsageError, check_grid, check_memory, check_output, finite_json
+from ..curriculum import Curriculum, load_curriculum, random_placement
+from ..inprocess import InProcessRuntime
+from ..progress import Progress
+from ..training import Interrupted, RunConfig, TrainResult, run_curriculum
+from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
+
+EXIT_INTERRUPTED = 130
+
+
+def add_parsers(sub, formatter) -> None:
+    p = sub.add_parser("train", formatter_class=formatter,
+                       help="learn policies in-process, batched over independent worlds")
+    add_job_options(p)
+    p.add_argument("--batch", type=int_in(1), default=32, help="independent worlds learning side by side")
+    p.add_argument("--replica", type=int_in(0), metavar="B",
+                   help="play world B of the run seed alone (the same as world B of a batch)")
+    p.set_defaults(run=train)
+
+    p = sub.add_parser("run", formatter_class=formatter,
+                       help="learn with a world service and one worker process per agent, over zenoh")
+    add_job_options(p)
+    group = p.add_argument_group("runtime")
+    group.add_argument("--run-id", type=run_id, default="main", help="the run's id: every zenoh key is under igrl/ID")
+    group.add_argument("--listen", type=endpoint, metavar="ENDPOINT",
+                       help=f"where the world service listens (default {DEFAULT_ENDPOINT}, or a free loopback "
+                            "port when that one is taken)")
+    group.add_argument("--deadline", type=float_in(0.001, 3600), default=2.0,
+                       help="seconds an agent has to answer a tick")
+    group.add_argument("--max-misses", type=int_in(1), default=3,
+                       help="deadlines missed in a row before an agent is detached")
+    group.add_argument("--run-dir", help="logs and the workers' checkpoints (default: beside --out, OUT.run/)")
+    group.add_argument("--world", type=int_in(0), default=0, help="which world of the run seed to play")
+    group.add_argument("--view", action="store_true", help="the world publishes the whole grid (igrl watch)")
+    p.set_defaults(run=run)
+
+
+def add_job_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--curriculum", help="curriculum file, or the name of a shipped one (paper, paper-grow)")
+    p.add_argument("--then-ticks", type=int_in(0), default=0,
+                   help="with --curriculum: ticks of random placement on its last grid afterwards")
+    p.add_argument("--ticks", type=int_in(1), default=100_000, help="without --curriculum: ticks of learning")
+    p.add_argument("--try-ticks", type=int_in(1), default=100, help="ticks per try of random placement")
+    add_population(p, 8, 8)
+    group = p.add_argument_group("learner")
+    group.add_argument("--learner", default="olpomdp", help=f"learner name ({', '.join(available())})")
+    group.add_argument("--alpha", type=float_in(0, 1e6), default=DEFAULT_ALPHA, help="OLPOMDP step size")
+    group.add_argument("--beta", type=float_in(0, 1, high_open=True), default=DEFAULT_BETA,
+                       help="OLPOMDP trace decay in [0, 1)")
+    group.add_argument("--learner-config", metavar="JSON",
+                       help="options of another learner as a JSON object (instead of --alpha/--beta)")
+    group.add_argument("--start", metavar="PARAMS", help="start from copies of these learned tables (by colour)")
+    p.add_argument("--window", type=int_in(1), default=1000, help="ticks per point of the learning curve")
+    p.add_argument("--out", required=True, help="parameter file to write (also the checkpoint while running)")
+    p.add_argument("--curve-out", help="also write the learning curve and summary as JSON here")
+    p.add_argument("--checkpoint-every", type=int_in(1), default=10_000,
+                   help="ticks between checkpoints written to --out (at the end of a try)")
+    p.add_argument("--resume", metavar="CHECKPOINT", help="continue the interrupted run that wrote this checkpoint")
+    p.add_argument("--json", action="store_true", help="machine-readable summary (docs/cli.md)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    add_seed(p)
+    add_memory_limit(p)
+    add_rules_arguments(p)
+
+
+# ---------------------------------------------------------------- building the job
+
+
+def curriculum_from(args: argparse.Namespace) -> Curriculum:
+    width, height = grid_of(args)
+    if args.curriculum is None:
+        if args.then_ticks:
+            raise UsageError("--then-ticks goes with --curriculum; without one, give --ticks")
+        if args.ticks % args.try_ticks:
+            raise UsageError(f"--ticks {args.ticks} is not a whole number of tries of {args.try_ticks} "
+                             "(--try-ticks)")
+        if not fits(width, height, args.agents, args.cubes):
+            raise UsageError(f"{args.agents} agents and {args.cubes} cubes do not fit a {width}x{height} grid")
+        return random_placement(width, height, args.agents, args.cubes, args.try_ticks, args.ticks // args.try_ticks)
+    curriculum = load_curriculum(args.curriculum, args.agents, args.cubes)
+    for i, e in enumerate(curriculum.experiments):
+        check_grid(e.width, e.height, f"{curriculum.source}: experiment {i + 1}")
+    if args.then_ticks:
+        tries, rest = divmod(args.then_ticks, args.try_ticks)
+        if rest:
+            raise UsageError(f"--then-ticks {args.then_ticks} is not a whole number of tries of {args.try_ticks}")
+        curriculum = curriculum.then(args.try_ticks, tries)
+    return curriculum
+
+
+def learner_from(args: argparse.Namespace) -> LearnerSpec:
+    if args.learner_config is None:
+        spec = LearnerSpec(args.learner, {"alpha": args.alpha, "beta": args.beta} if args.learner == "olpomdp" else {})
+    else:
+        try:
+            config = json.loads(args.learner_config)
+        except json.JSONDecodeError as error:
+            raise UsageError(f"--learner-config: not JSON: {error}") from None
+        if not isinstance(config, dict):
+            raise UsageError(f"--learner-config: expected a JSON object, got {args.learner_config!r}")
+        spec = LearnerSpec(args.learner, config)
+    factory(spec.name)  # unknown names and unloadable entry points fail now, and so do bad options:
+    make_learner(spec, 1, 0, 0, np.zeros((1, N_REDUCED_OBSERVATIONS, N_ACTIONS)))
+    return spec
+
+
+def config_from(args: argparse.Namespace, batch: int, first_world: int) -> RunConfig:
+    curriculum = curriculum_from(args)
+    learner = learner_from(args)
+    agents = max(len(e.agent_colours) for e in curriculum.experiments)
+    width = max(e.width for e in curriculum.experiments)
+    height = max(e.height for e in curriculum.experiments)
+    check_memory(batch, agents, width, height, True, args.max_memory, "--batch")
+    start = params.load(args.start) if args.start else None
+    if start is not None:
+        start.for_roster(curriculum.agent_colours, 1)  # a file without the colours needed fails now
+    return RunConfig(curriculum, args.seed, batch, first_world, learner, rules_from(args), args.window, start,
+                     Path(args.out), args.checkpoint_every)
+
+
+def checked_outputs(args: argparse.Namespace) -> tuple[Path, Path | None]:
+    try:
+        out = check_output(args.out, "--out")
+        curve = check_output(args.curve_out, "--curve-out")
+    except OutputPathError as error:
+        raise UsageError(str(error)) from None
+    if curve is not None and curve.resolve() == out.resolve():
+        raise UsageError("--curve-out and --out name the same file")
+    return out, curve
+
+
+def resumed(args: argparse.Namespace):
+    if args.resume is None:
+        return None
+    checkpoint = params.load(args.resume)
+    if checkpoint.meta.get("complete", True) or "resume" not in checkpoint.meta:
+        raise UsageError(f"--resume {args.resume}: not a checkpoint of an unfinished run (it is complete)")
+    return checkpoint
+
+
+# ---------------------------------------------------------------- running it
+
+
+@contextmanager
+def stop_on_signals():
+    """The first SIGINT/SIGTERM sets the event (the run stops at the end of the try); the
+    second raises KeyboardInterrupt at once."""
+    stop = threading.Event()
+
+    def handler(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+        print(f"\n{signal.Signals(signum).name}: finishing the current try, then writing a checkpoint "
+              "(send it again to stop at once)", file=sys.stderr)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label: str, extra: dict) -> int:
+    """Run the job on the runtime `runtime_factory()` builds; write the outputs."""
+    out, curve_path = checked_outputs(args)
+    resume = resumed(args)
+    total = config.curriculum.total_ticks
+    meter = Progress(label, total, not args.quiet)
+
+    def progress(tick: int, curve) -> None:
+        last = f"{curve.efficiency[-1].mean:.1f} fusions/1000 ticks" if curve.efficiency else "no window yet"
+        meter.update(tick, f"{last}, {len(runtime.agents)} agents")
+
+    began = time.perf_counter()
+    with stop_on_signals() as stop:
+        runtime = runtime_factory()
+        try:
+            result = run_curriculum(config, runtime, resume=resume, stop=stop, on_progress=progress)
+        except Interrupted as interrupted:
+            meter.close()
+            write_curve(curve_path, summary(args, config, interrupted.result, out, time.perf_counter() - began,
+                                            extra))
+            print(f"igrl {args.command}: interrupted at tick {interrupted.tick} of {total}; the checkpoint is in "
+                  f"{out}; continue with the same command and --resume {out}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except KeyboardInterrupt:
+            meter.close()
+            print(f"igrl {args.command}: stopped at once; the last checkpoint, if any, is in {out}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        finally:
+            runtime.close()
+    meter.close()
+    params.save(out, result.tables)
+    data = summary(args, config, result, out, time.perf_counter() - began, extra)
+    failed = write_curve(curve_path, data)
+    final = result.curve.efficiency[-1] if result.curve.efficiency else None
+    text = (f"{label}: {config.batch} world(s) x {len(result.tables.colours)} agents, {total} ticks "
+            f"({len(config.curriculum.experiments)} experiments) in {data['seconds']:.1f} s\n"
+            f"efficiency over the last {config.window} ticks (fusions per 1000 ticks, mean [95% CI] over worlds): "
+            f"{final if final else 'no full window'}\nsaved {out}")
+    emit(args, data, text)
+    return 1 if failed else 0
+
+
+def summary(args, config: RunConfig, result: TrainResult, out: Path, seconds: float, extra: dict) -> dict:
+    final = result.curve.efficiency[-1] if result.curve.efficiency else None
+    return {
+        "params": str(out), "complete": result.complete, "ticks": result.tables.meta["ticks"],
+        "batch": config.batch, "seed": config.seed, "world_seeds": result.tables.meta["world_seeds"],
+        "seconds": round(seconds, 2), "experiments": result.experiments,
+        "final_efficiency": final.as_dict() if final else None, "curve": result.curve.as_dict(), **extra,
+    }
+
+
+def write_curve(path: Path | None, data: dict) -> bool:
+    """Write the curve file; on failure say so (the params are safe) and return True."""
+    if path is None:
+        return False
+    try:
+        path.write_text(json.dumps(finite_json(data), indent=2, allow_nan=False))
+    except OSError as error:
+        print(f"igrl: error: --curve-out {path}: {error.strerror}; the parameters were saved", file=sys.stderr)
+        return True
+    return False
+
+
+def train(args: argparse.Namespace) -> int:
+    batch, first = (1, args.replica) if args.replica is not None else (args.batch, 0)
+    config = config_from(args, batch, first)
+    return execute(args, config, lambda: InProcessRuntime(config.world_seeds(), config.rules), "train",
+                   {"runtime": "in-process"})
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..zenoh_runtime import ZenohRuntime
+
+    config = config_from(args, 1, args.world)
+    where = args.listen or (DEFAULT_ENDPOINT if _port_free(DEFAULT_ENDPOINT) else free_loopback_endpoint())
+    run_dir = Path(args.run_dir) if args.run_dir else Path(f"{args.out}.run")
+    try:
+        check_output(str(run_dir / "logs" / "world.log"), "--run-dir")
+    except OutputPathError as error:
+        raise UsageError(str(error)) from None
+    if not args.quiet:
+        print(f"igrl run {args.run_id}: world service at {where}; attach more agents with:\n"
+              f"  igrl attach {args.run_id} --connect {where} --colour yellow --copy-from 0\n"
+              f"logs and worker checkpoints in {run_dir}/", file=sys.stderr)
+
+    def start():
+        return ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
+                            deadline=args.deadline, max_misses=args.max_misses,
+                            checkpoint_every=args.checkpoint_every, view=args.view)
+
+    return execute(args, config, start, f"run {args.run_id}",
+                   {"runtime": "zenoh", "run_id": args.run_id, "endpoint": where, "run_dir": str(run_dir)})
+
+
+def _port_free(where: str) -> bool:
+    import socket
+
+    host, _, port = where.partition("/")[2].rpartition(":")
+    with socket.socket() as s:
+        try:
+            s.bind((host, int(port)))
+        except OSError:
+            return False
+    return True

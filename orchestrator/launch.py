@@ -1,0 +1,82 @@
+"""Child processes of a run: a world service and agent workers, started with subprocess
+(never fork: the orchestrator holds an open zenoh session), each in its own session so that
+a Ctrl-C at the terminal reaches only the orchestrator, which then stops them in order.
+Every child is reaped on close; one that lingers is killed."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from protocol.session import tune_environment
+
+
+@dataclass
+class Child:
+    name: str
+    process: subprocess.Popen
+    log: Path
+
+    def tail(self, lines: int = 12) -> str:
+        """The end of the child's log, to show when it failed."""
+        try:
+            text = self.log.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(text[-lines:])
+
+
+class Processes:
+    """The children of one run; `close` stops every one of them."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.children: list[Child] = []
+
+    def start(self, name: str, module: str, args: list[str]) -> Child:
+        """`python -m module args...`, its output to log_dir/name.log."""
+        log = self.log_dir / f"{name}.log"
+        env = tune_environment(dict(os.environ))
+        env.setdefault("OMP_NUM_THREADS", "1")
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        with open(log, "ab") as out:
+            process = subprocess.Popen([sys.executable, "-m", module, *args], stdin=subprocess.DEVNULL, stdout=out,
+                                       stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        child = Child(name, process, log)
+        self.children.append(child)
+        return child
+
+    def alive(self) -> list[Child]:
+        return [c for c in self.children if c.process.poll() is None]
+
+    def wait(self, children: list[Child], timeout: float) -> list[Child]:
+        """Wait for these children to exit; returns those still running after `timeout`."""
+        due = time.monotonic() + timeout
+        for child in children:
+            try:
+                child.process.wait(max(0.0, due - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        return [c for c in children if c.process.poll() is None]
+
+    def close(self, grace: float = 5.0) -> None:
+        """Terminate what still runs, wait `grace` seconds, then kill the rest."""
+        running = self.alive()
+        for child in running:
+            _signal(child, signal.SIGTERM)
+        for child in self.wait(running, grace):
+            _signal(child, signal.SIGKILL)
+            child.process.wait()
+
+
+def _signal(child: Child, sig: int) -> None:
+    try:
+        os.killpg(child.process.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass

@@ -1,0 +1,198 @@
+"""The multi-process runtime: a world service and one worker process per agent, over
+zenoh, behind the same interface as the in-process runtime (`orchestrator.runtime`).
+
+The orchestrator holds no world and no learner: it starts the processes, sends control
+requests to the world (configure, try, flush, remove, shutdown), and reads parameters from
+the workers' policy queryables.  With a fixed roster and no missed deadline, a run gives
+exactly the trajectory of the in-process run of its world seed: the same engine, the same
+agent-side step and the same counter-based draws, in other processes.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agent_worker import params as params_file
+from agent_worker.params import PolicyTables
+from agent_worker.registry import LearnerSpec
+from protocol import messages as m
+from protocol.keys import Keys
+from protocol.seeds import world_seed
+from protocol.session import ANY_LOOPBACK_PORT, open_session
+from world_service.maps import WorldMap, render_map
+from world_service.rules import Rules
+
+from .launch import Child, Processes
+
+START_TIMEOUT = 30.0
+
+
+class RuntimeFailure(RuntimeError):
+    """A process of the run failed or did not answer; the message says which and shows its log."""
+
+
+class ZenohRuntime:
+    """One world over zenoh; see `orchestrator.runtime.Runtime`."""
+
+    batch = 1
+
+    def __init__(self, run: str, seed: int, rules: Rules, run_dir: Path, endpoint: str, world: int = 0,
+                 deadline: float = 2.0, max_misses: int = 3, checkpoint_every: int = 10_000,
+                 view: bool = False, listen: str = ANY_LOOPBACK_PORT) -> None:
+        self.keys, self.run, self.endpoint = Keys(run), run, endpoint
+        self.seeds = np.array([world_seed(seed, world)], dtype=np.uint64)
+        self.deadline = deadline
+        self.run_dir = Path(run_dir)
+        self.checkpoint_every = checkpoint_every
+        self.processes = Processes(self.run_dir / "logs")
+        self.tick = 0
+        self._agents: dict[int, int] = {}
+        self._workers: dict[int, Child] = {}
+        self._events: queue.SimpleQueue = queue.SimpleQueue()
+        self._launched = 0
+        world_args = ["--run", run, "--seed", str(seed), "--world", str(world), "--listen", endpoint,
+                      "--deadline", str(deadline), "--max-misses", str(max_misses),
+                      "--fusion-reward", repr(rules.fusion_reward), "--respawn-delay", str(rules.respawn_delay),
+                      "--log-level", "info"]
+        if not rules.fusion_needs_both_agent_colours:
+            world_args.append("--any-colour-fusion")
+        if view:
+            world_args.append("--view")
+        self.world = self.processes.start("world", "world_service", world_args)
+        try:
+            self.session = open_session(listen=[listen], connect=[endpoint])
+            self._subscription = self.session.declare_subscriber(self.keys.events, self._events.put)
+            self._wait_for_world()
+        except BaseException:
+            self.processes.close()
+            raise
+
+    # ------------------------------------------------------------ plumbing
+
+    def _wait_for_world(self) -> None:
+        due = time.monotonic() + START_TIMEOUT
+        while time.monotonic() < due:
+            if self.world.process.poll() is not None:
+                raise RuntimeFailure(f"the world service exited (status {self.world.process.returncode}):\n"
+                                     f"{self.world.tail()}")
+            if list(self.session.liveliness().get(self.keys.world_alive, timeout=0.5)):
+                return
+            time.sleep(0.05)
+        raise RuntimeFailure(f"the world service did not come up within {START_TIMEOUT:g} s:\n{self.world.tail()}")
+
+    def control(self, op: str, timeout: float = 30.0, **args) -> dict:
+        """One control request to the world; its result, or RuntimeFailure."""
+        replies = self.session.get(self.keys.control, payload=m.encode(m.Control(op, args)), timeout=timeout)
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            answer = m.decode(reply.ok.payload.to_bytes(), m.Done, m.Failed)
+            if isinstance(answer, m.Failed):
+                raise RuntimeFailure(f"the world refused {op!r}: {answer.reason}")
+            self.tick = int(answer.result.get("tick", self.tick))
+            return answer.result
+        status = self.world.process.poll()
+        state = f"exited with status {status}" if status is not None else f"did not answer within {timeout:g} s"
+        raise RuntimeFailure(f"control {op!r}: the world service {state}:\n{self.world.tail()}")
+
+    def _drain_events(self, until_label: str | None = None, timeout: float = 0.0) -> int | None:
+        """Apply the world's events to the roster; with a label, wait for that worker's attach."""
+        due = time.monotonic() + timeout
+        while True:
+            try:
+                sample = self._events.get(timeout=max(0.0, due - time.monotonic()) if until_label else 0)
+            except queue.Empty:
+                return None
+            try:
+                event = m.decode(sample.payload.to_bytes(), m.Event)
+            except m.ProtocolError:
+                continue
+            if event.kind == "attached":
+                self._agents[event.agent] = event.colour
+                if until_label is not None and event.label == until_label:
+                    return event.agent
+            else:
+                self._agents.pop(event.agent, None)
+
+    # ------------------------------------------------------------ the runtime interface
+
+    @property
+    def agents(self) -> dict[int, int]:
+        self._drain_events()
+        return dict(self._agents)
+
+    def configure(self, width: int, height: int, cube_colours, tick: int | None = None) -> None:
+        self.control("configure", width=width, height=height, cubes=[int(c) for c in cube_colours], tick=tick)
+
+    def add_agent(self, colour: int, learner: LearnerSpec, params: np.ndarray | None = None,
+                  lineage: dict | None = None) -> int:
+        label = f"{self.run}-{self._launched}"
+        self._launched += 1
+        args = ["--run", self.run, "--colour", str(colour), "--learner", learner.name,
+                "--learner-config", json.dumps(dict(learner.config)), "--connect", self.endpoint,
+                "--label", label, "--checkpoint", str(self.run_dir / "agents" / "agent-{agent}.npz"),
+                "--checkpoint-every", str(self.checkpoint_every), "--lineage", json.dumps(lineage or {})]
+        if params is not None:
+            start = self.run_dir / "starts" / f"{label}.npz"
+            start.parent.mkdir(parents=True, exist_ok=True)
+            params_file.save(start, PolicyTables(np.asarray(params)[:, None], [colour], {"lineage": lineage or {}}))
+            args += ["--params", str(start), "--params-agent", "0"]
+        child = self.processes.start(f"agent-{label}", "agent_worker", args)
+        due = time.monotonic() + START_TIMEOUT
+        while time.monotonic() < due:
+            agent = self._drain_events(label, timeout=0.2)
+            if agent is not None:
+                self._workers[agent] = child
+                return agent
+            if child.process.poll() is not None:
+                raise RuntimeFailure(f"worker {label} exited (status {child.process.returncode}):\n{child.tail()}")
+        raise RuntimeFailure(f"worker {label} did not attach within {START_TIMEOUT:g} s:\n{child.tail()}")
+
+    def remove_agent(self, agent: int) -> None:
+        self.control("remove", agent=agent)
+        self._agents.pop(agent, None)
+        child = self._workers.pop(agent, None)
+        if child is not None:
+            self.processes.wait([child], 10.0)
+
+    def run_try(self, ticks: int, start: WorldMap | None) -> np.ndarray:
+        result = self.control("try", timeout=60.0 + 2 * ticks * self.deadline, ticks=ticks,
+                              map=None if start is None else render_map(start))
+        fusions = result["fusions"]
+        if len(fusions) != ticks:
+            raise RuntimeFailure(f"the world played {len(fusions)} of {ticks} ticks (it is shutting down)")
+        return np.asarray(fusions, dtype=np.int64)[None, :]
+
+    def params(self, agent: int) -> np.ndarray:
+        self.control("flush", timeout=10.0 + 2 * self.deadline)
+        return self.policy(agent)[None]
+
+    def policy(self, agent: int, timeout: float = 10.0) -> np.ndarray:
+        """The current table of a live agent, asked from its worker."""
+        replies = self.session.get(self.keys.policy(agent), payload=m.encode(m.PolicyGet()), timeout=timeout)
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            answer = m.decode(reply.ok.payload.to_bytes(), m.Policy, m.Failed)
+            if isinstance(answer, m.Failed):
+                raise RuntimeFailure(f"agent {agent} refused to give its policy: {answer.reason}")
+            return np.frombuffer(answer.params, dtype="<f8").reshape(answer.shape).copy()
+        raise RuntimeFailure(f"agent {agent} did not answer a policy request within {timeout:g} s")
+
+    def close(self) -> None:
+        """Shut the world down (its agents save and exit), then reap every process."""
+        try:
+            if self.world.process.poll() is None:
+                self.control("shutdown", timeout=10.0)
+            self.processes.wait(self.processes.alive(), 15.0)
+        except RuntimeFailure:
+            pass
+        finally:
+            self.processes.close()
+            self._subscription.undeclare()
+            self.session.close()

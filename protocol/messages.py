@@ -1,0 +1,409 @@
+"""Every message of the runtime as a small named type, and the one codec (msgpack).
+
+A message on the wire is a msgpack map with the protocol version under "v", the message
+type under "type", and the type's fields (docs/protocol.md lists them all).  `decode`
+turns any payload into a message of an accepted type or raises ProtocolError, whose
+`kind` says why (the world counts rejections by kind):
+
+    garbage    not a msgpack map
+    oversized  longer than MAX_MESSAGE_BYTES
+    version    another protocol version
+    type       an unknown type, or one not accepted on this key
+    field      a field missing, of the wrong type or out of range
+    agent      an agent id that does not match the key it came on, or an unknown agent
+    token      a wrong token for that agent
+    stale      an action for another tick than the one being played
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar
+
+import msgpack
+
+PROTOCOL_VERSION = 1
+MAX_MESSAGE_BYTES = 1 << 16
+REJECTION_KINDS = ("garbage", "oversized", "version", "type", "field", "agent", "token", "stale")
+COLOURS = ("yellow", "blue")
+
+
+class ProtocolError(ValueError):
+    """A message refused; `kind` is one of REJECTION_KINDS."""
+
+    def __init__(self, kind: str, detail: str) -> None:
+        super().__init__(f"{kind}: {detail}")
+        self.kind, self.detail = kind, detail
+
+
+# ------------------------------------------------------------------ field checks
+
+
+def _get(d: dict, name: str) -> Any:
+    if name not in d:
+        raise ProtocolError("field", f"missing field {name!r}")
+    return d[name]
+
+
+def _int(d: dict, name: str, low: int, high: int) -> int:
+    value = _get(d, name)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ProtocolError("field", f"{name!r} must be an integer in {low}..{high}, got {value!r}")
+    return value
+
+
+def _optional_int(d: dict, name: str, low: int, high: int) -> int | None:
+    return None if _get(d, name) is None else _int(d, name, low, high)
+
+
+def _float(d: dict, name: str) -> float:
+    value = _get(d, name)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ProtocolError("field", f"{name!r} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _bool(d: dict, name: str) -> bool:
+    value = _get(d, name)
+    if not isinstance(value, bool):
+        raise ProtocolError("field", f"{name!r} must be true or false, got {value!r}")
+    return value
+
+
+def _str(d: dict, name: str, longest: int = 256) -> str:
+    value = _get(d, name)
+    if not isinstance(value, str) or len(value) > longest:
+        raise ProtocolError("field", f"{name!r} must be a string of at most {longest} characters")
+    return value
+
+
+def _table(d: dict, name: str) -> dict:
+    value = _get(d, name)
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise ProtocolError("field", f"{name!r} must be a map with string keys")
+    return value
+
+
+def _bytes(d: dict, name: str) -> bytes:
+    value = _get(d, name)
+    if not isinstance(value, bytes):
+        raise ProtocolError("field", f"{name!r} must be binary")
+    return value
+
+
+def _ints(d: dict, name: str, low: int, high: int, longest: int) -> list[int]:
+    value = _get(d, name)
+    if not isinstance(value, list) or len(value) > longest or not all(
+            isinstance(v, int) and not isinstance(v, bool) and low <= v <= high for v in value):
+        raise ProtocolError("field", f"{name!r} must be a list of at most {longest} integers in {low}..{high}")
+    return value
+
+
+U64 = 2**64 - 1
+I63 = 2**63 - 1
+
+
+# ------------------------------------------------------------------ messages
+
+
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+@dataclass(frozen=True)
+class Message:
+    TYPE: ClassVar[str] = ""
+
+    @classmethod
+    def read(cls, d: dict) -> Message:
+        """The message from its decoded map (fields checked)."""
+        raise NotImplementedError
+
+    def body(self) -> dict:
+        """The message's own fields, by name."""
+        names = _FIELD_NAMES.get(type(self))
+        if names is None:
+            names = _FIELD_NAMES[type(self)] = tuple(f.name for f in fields(self))
+        return {name: getattr(self, name) for name in names}
+
+
+@dataclass(frozen=True)
+class JoinRequest(Message):
+    """worker -> world (query on world/join): an agent asks to join."""
+
+    TYPE: ClassVar[str] = "join"
+    colour: int
+    learner: str
+    label: str = ""
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "colour", 0, 1), _str(d, "learner"), _str(d, "label"))
+
+
+@dataclass(frozen=True)
+class Welcome(Message):
+    """world -> worker (reply to join): the agent's id, its token and what it needs to act."""
+
+    TYPE: ClassVar[str] = "welcome"
+    agent: int
+    colour: int
+    token: str
+    run: str
+    world_seed: int
+    tick: int
+    rules: dict = field(default_factory=dict)
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "agent", 0, I63), _int(d, "colour", 0, 1), _str(d, "token", 64), _str(d, "run", 64),
+                   _int(d, "world_seed", 0, U64), _int(d, "tick", 0, I63), _table(d, "rules"))
+
+
+@dataclass(frozen=True)
+class Refused(Message):
+    """world -> worker (reply to join): no place for the agent."""
+
+    TYPE: ClassVar[str] = "refused"
+    reason: str
+
+    @classmethod
+    def read(cls, d):
+        return cls(_str(d, "reason", 1024))
+
+
+@dataclass(frozen=True)
+class Tick(Message):
+    """world -> one agent (agent/<id>/tick): its raw perception of the state (None: no
+    action wanted, only the reward), the reward of its last action, and whether a try begins."""
+
+    TYPE: ClassVar[str] = "tick"
+    tick: int
+    obs: int | None
+    reward: float
+    new_try: bool
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "tick", 0, I63), _optional_int(d, "obs", 0, 1023), _float(d, "reward"),
+                   _bool(d, "new_try"))
+
+
+@dataclass(frozen=True)
+class Action(Message):
+    """agent -> world (agent/<id>/action): the answer to a tick (None answers a tick whose
+    obs was None)."""
+
+    TYPE: ClassVar[str] = "action"
+    agent: int
+    tick: int
+    token: str
+    action: int | None
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "agent", 0, I63), _int(d, "tick", 0, I63), _str(d, "token", 64),
+                   _optional_int(d, "action", 0, 3))
+
+
+@dataclass(frozen=True)
+class Leave(Message):
+    """agent -> world (agent/<id>/action): the agent leaves; its cell is freed at the next tick."""
+
+    TYPE: ClassVar[str] = "leave"
+    agent: int
+    token: str
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "agent", 0, I63), _str(d, "token", 64))
+
+
+@dataclass(frozen=True)
+class Stop(Message):
+    """world -> one agent (agent/<id>/tick): the agent is out of the world (detached, removed,
+    or the world shuts down); the worker saves its parameters and exits."""
+
+    TYPE: ClassVar[str] = "stop"
+    reason: str
+
+    @classmethod
+    def read(cls, d):
+        return cls(_str(d, "reason", 1024))
+
+
+@dataclass(frozen=True)
+class PolicyGet(Message):
+    """anyone -> worker (query on agent/<id>/policy): send the current parameters."""
+
+    TYPE: ClassVar[str] = "policy_get"
+
+    @classmethod
+    def read(cls, d):
+        return cls()
+
+
+@dataclass(frozen=True)
+class PolicySet(Message):
+    """orchestrator -> worker (query on agent/<id>/policy): replace the parameters."""
+
+    TYPE: ClassVar[str] = "policy_set"
+    shape: list
+    params: bytes
+    lineage: dict = field(default_factory=dict)
+
+    @classmethod
+    def read(cls, d):
+        return cls(_ints(d, "shape", 1, 1 << 20, 2), _bytes(d, "params"), _table(d, "lineage"))
+
+
+@dataclass(frozen=True)
+class Policy(Message):
+    """worker -> asker (reply on agent/<id>/policy): parameters as float64 little-endian of
+    shape (n_obs, n_actions), row by row, with what made them."""
+
+    TYPE: ClassVar[str] = "policy"
+    agent: int
+    learner: dict
+    shape: list
+    params: bytes
+    tick: int
+    lineage: dict = field(default_factory=dict)
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "agent", 0, I63), _table(d, "learner"), _ints(d, "shape", 1, 1 << 20, 2),
+                   _bytes(d, "params"), _int(d, "tick", 0, I63), _table(d, "lineage"))
+
+
+CONTROL_OPS = ("configure", "try", "flush", "status", "remove", "view", "shutdown")
+
+
+@dataclass(frozen=True)
+class Control(Message):
+    """orchestrator -> world (query on world/control): one operation, `args` as docs/protocol.md says."""
+
+    TYPE: ClassVar[str] = "control"
+    op: str
+    args: dict = field(default_factory=dict)
+
+    @classmethod
+    def read(cls, d):
+        op = _str(d, "op", 32)
+        if op not in CONTROL_OPS:
+            raise ProtocolError("field", f"unknown control op {op!r}; known: {', '.join(CONTROL_OPS)}")
+        return cls(op, _table(d, "args"))
+
+
+@dataclass(frozen=True)
+class Done(Message):
+    """world -> orchestrator (reply to control): the operation's result."""
+
+    TYPE: ClassVar[str] = "done"
+    op: str
+    result: dict = field(default_factory=dict)
+
+    @classmethod
+    def read(cls, d):
+        return cls(_str(d, "op", 32), _table(d, "result"))
+
+
+@dataclass(frozen=True)
+class Failed(Message):
+    """any replier -> asker: the request was refused, and why."""
+
+    TYPE: ClassVar[str] = "error"
+    reason: str
+
+    @classmethod
+    def read(cls, d):
+        return cls(_str(d, "reason", 4096))
+
+
+@dataclass(frozen=True)
+class Metrics(Message):
+    """world -> anyone (world/metrics)."""
+
+    TYPE: ClassVar[str] = "metrics"
+    tick: int
+    fusions: int
+    ticks_per_second: float
+    agents: int
+    rejections: dict
+    missed: int
+    efficiency: float | None = None
+
+    @classmethod
+    def read(cls, d):
+        efficiency = None if _get(d, "efficiency") is None else _float(d, "efficiency")
+        return cls(_int(d, "tick", 0, I63), _int(d, "fusions", 0, I63), _float(d, "ticks_per_second"),
+                   _int(d, "agents", 0, I63), _table(d, "rejections"), _int(d, "missed", 0, I63), efficiency)
+
+
+@dataclass(frozen=True)
+class Event(Message):
+    """world -> anyone (world/events): an agent attached, left or was detached."""
+
+    TYPE: ClassVar[str] = "event"
+    kind: str
+    agent: int
+    colour: int
+    tick: int
+    reason: str = ""
+    label: str = ""
+
+    @classmethod
+    def read(cls, d):
+        return cls(_str(d, "kind", 32), _int(d, "agent", 0, I63), _int(d, "colour", 0, 1), _int(d, "tick", 0, I63),
+                   _str(d, "reason", 1024), _str(d, "label"))
+
+
+@dataclass(frozen=True)
+class View(Message):
+    """world -> anyone (world/view, opt-in): the whole grid in the map text format."""
+
+    TYPE: ClassVar[str] = "view"
+    tick: int
+    map: str
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "tick", 0, I63), _str(d, "map", MAX_MESSAGE_BYTES))
+
+
+TYPES: dict[str, type[Message]] = {
+    cls.TYPE: cls for cls in (JoinRequest, Welcome, Refused, Tick, Action, Leave, Stop, PolicyGet, PolicySet,
+                              Policy, Control, Done, Failed, Metrics, Event, View)
+}
+
+# ------------------------------------------------------------------ codec
+
+_local = threading.local()
+
+
+def encode(message: Message) -> bytes:
+    """The message as msgpack bytes, with the protocol version and its type."""
+    packer = getattr(_local, "packer", None)
+    if packer is None:
+        packer = _local.packer = msgpack.Packer(use_bin_type=True)
+    return packer.pack({"v": PROTOCOL_VERSION, "type": message.TYPE, **message.body()})
+
+
+def decode(payload: bytes, *accepted: type[Message]) -> Message:
+    """Bytes -> a message of one of the accepted types, or ProtocolError."""
+    if len(payload) > MAX_MESSAGE_BYTES:
+        raise ProtocolError("oversized", f"{len(payload)} bytes, more than {MAX_MESSAGE_BYTES}")
+    try:
+        data = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as error:  # msgpack raises many kinds on junk
+        raise ProtocolError("garbage", f"not msgpack ({type(error).__name__})") from None
+    if not isinstance(data, dict):
+        raise ProtocolError("garbage", f"a message is a msgpack map, got {type(data).__name__}")
+    if data.get("v") != PROTOCOL_VERSION:
+        raise ProtocolError("version", f"protocol version {data.get('v')!r}; this igrl speaks {PROTOCOL_VERSION}")
+    kind = TYPES.get(data.get("type")) if isinstance(data.get("type"), str) else None
+    if kind is None or (accepted and kind not in accepted):
+        wanted = ", ".join(t.TYPE for t in accepted) if accepted else "a known type"
+        raise ProtocolError("type", f"message type {data.get('type')!r} where {wanted} is expected")
+    return kind.read(data)
