@@ -26,7 +26,7 @@ import numpy as np
 
 from protocol import messages as m
 from protocol.keys import Keys
-from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, open_session
+from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, RELIABLE, ask, open_session
 
 from . import params as params_file
 from .params import PolicyTables
@@ -97,19 +97,17 @@ class Worker:
             s.liveliness().declare_subscriber(self.keys.world_alive, lambda x: self.inbox.put(("world", x)),
                                               history=True),
         ]
-        self._actions = s.declare_publisher(self.keys.action(agent))
+        self._actions = s.declare_publisher(self.keys.action(agent), congestion_control=RELIABLE)
         self._token = s.liveliness().declare_token(self.keys.alive(agent))  # last: the world attaches us now
 
     def _join(self) -> m.Welcome:
-        request = m.JoinRequest(self.config.colour, self.config.learner.name, self.config.label)
-        replies = self.session.get(self.keys.join, payload=m.encode(request), timeout=self.config.join_timeout)
-        for reply in replies:
-            if reply.ok is None:
-                continue
-            answer = m.decode(reply.ok.payload.to_bytes(), m.Welcome, m.Refused, m.Failed)
-            if isinstance(answer, m.Welcome):
-                return answer
-            raise WorkerError(f"the world of run {self.config.run!r} refused the agent: {answer.reason}")
+        request = m.encode(m.JoinRequest(self.config.colour, self.config.learner.name, self.config.label))
+        answer = ask(self.session, self.keys.join, request, self.config.join_timeout)
+        if answer is not None:
+            reply = m.decode(answer, m.Welcome, m.Refused, m.Failed)
+            if isinstance(reply, m.Welcome):
+                return reply
+            raise WorkerError(f"the world of run {self.config.run!r} refused the agent: {reply.reason}")
         raise WorkerError(f"no world service of run {self.config.run!r} answered at "
                           f"{', '.join(self.config.connect) or 'the listen endpoints'} "
                           f"within {self.config.join_timeout:g} s")

@@ -39,10 +39,11 @@ class Processes:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.children: list[Child] = []
 
-    def start(self, name: str, module: str, args: list[str]) -> Child:
-        """`python -m module args...`, its output to log_dir/name.log."""
+    def start(self, name: str, module: str, args: list[str], env: dict | None = None) -> Child:
+        """`python -m module args...` (with `env` added to this process's environment), its
+        output to log_dir/name.log."""
         log = self.log_dir / f"{name}.log"
-        env = tune_environment(dict(os.environ))
+        env = tune_environment({**os.environ, **(env or {})})
         env.setdefault("OMP_NUM_THREADS", "1")
         env.setdefault("OPENBLAS_NUM_THREADS", "1")
         with open(log, "ab") as out:

@@ -23,7 +23,7 @@ from agent_worker.registry import LearnerSpec
 from protocol import messages as m
 from protocol.keys import Keys
 from protocol.seeds import world_seed
-from protocol.session import ANY_LOOPBACK_PORT, open_session
+from protocol.session import ANY_LOOPBACK_PORT, ask, open_session
 from world_service.maps import WorldMap, render_map
 from world_service.rules import Rules
 
@@ -87,15 +87,13 @@ class ZenohRuntime:
 
     def control(self, op: str, timeout: float = 30.0, **args) -> dict:
         """One control request to the world; its result, or RuntimeFailure."""
-        replies = self.session.get(self.keys.control, payload=m.encode(m.Control(op, args)), timeout=timeout)
-        for reply in replies:
-            if reply.ok is None:
-                continue
-            answer = m.decode(reply.ok.payload.to_bytes(), m.Done, m.Failed)
-            if isinstance(answer, m.Failed):
-                raise RuntimeFailure(f"the world refused {op!r}: {answer.reason}")
-            self.tick = int(answer.result.get("tick", self.tick))
-            return answer.result
+        answer = ask(self.session, self.keys.control, m.encode(m.Control(op, args)), timeout)
+        if answer is not None:
+            reply = m.decode(answer, m.Done, m.Failed)
+            if isinstance(reply, m.Failed):
+                raise RuntimeFailure(f"the world refused {op!r}: {reply.reason}")
+            self.tick = int(reply.result.get("tick", self.tick))
+            return reply.result
         status = self.world.process.poll()
         state = f"exited with status {status}" if status is not None else f"did not answer within {timeout:g} s"
         raise RuntimeFailure(f"control {op!r}: the world service {state}:\n{self.world.tail()}")
@@ -174,14 +172,12 @@ class ZenohRuntime:
 
     def policy(self, agent: int, timeout: float = 10.0) -> np.ndarray:
         """The current table of a live agent, asked from its worker."""
-        replies = self.session.get(self.keys.policy(agent), payload=m.encode(m.PolicyGet()), timeout=timeout)
-        for reply in replies:
-            if reply.ok is None:
-                continue
-            answer = m.decode(reply.ok.payload.to_bytes(), m.Policy, m.Failed)
-            if isinstance(answer, m.Failed):
-                raise RuntimeFailure(f"agent {agent} refused to give its policy: {answer.reason}")
-            return np.frombuffer(answer.params, dtype="<f8").reshape(answer.shape).copy()
+        answer = ask(self.session, self.keys.policy(agent), m.encode(m.PolicyGet()), timeout)
+        if answer is not None:
+            reply = m.decode(answer, m.Policy, m.Failed)
+            if isinstance(reply, m.Failed):
+                raise RuntimeFailure(f"agent {agent} refused to give its policy: {reply.reason}")
+            return np.frombuffer(reply.params, dtype="<f8").reshape(reply.shape).copy()
         raise RuntimeFailure(f"agent {agent} did not answer a policy request within {timeout:g} s")
 
     def close(self) -> None:

@@ -7,10 +7,11 @@ and nothing else needs installing.  Across machines, give the world a listen end
 reachable address (`--listen tcp/0.0.0.0:7447`), and the others `--connect tcp/HOST:7447`
 and `--listen tcp/THEIR-ADDRESS:0`.
 
-Latency settings (measured in bench/bench_lockstep.py): unicast low-latency transport
-(with QoS off, which it needs) and a single zenoh runtime thread, set through the
-ZENOH_RUNTIME environment variable before the first session opens.  Peers with zenoh's
-default settings still connect to these.
+Latency: a single zenoh runtime thread, set through the ZENOH_RUNTIME environment variable
+before the first session opens (measured in bench/bench_lockstep.py).  zenoh's low-latency
+transport was about 10% faster still, but it cannot fragment: a message over 64 KB resets
+the link and loses what was in flight on it (a junk flood, or the view of a large grid), so
+igrl keeps zenoh's default transport.
 """
 
 from __future__ import annotations
@@ -18,6 +19,12 @@ from __future__ import annotations
 import json
 import os
 import socket
+
+import zenoh
+
+RELIABLE = zenoh.CongestionControl.BLOCK
+"""For ticks, actions and events: a publisher waits for room rather than dropping (zenoh's
+default for puts drops when the queues fill)."""
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 ANY_LOOPBACK_PORT = "tcp/127.0.0.1:0"
@@ -37,24 +44,18 @@ def tune_environment(env: dict | None = None) -> dict:
 
 
 def config(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = ()):
-    """A peer config with these endpoints, multicast scouting off, low-latency transport."""
-    import zenoh
-
+    """A peer config with these endpoints and multicast scouting off."""
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    conf.insert_json5("transport/unicast/lowlatency", "true")
-    conf.insert_json5("transport/unicast/qos/enabled", "false")
     return conf
 
 
 def open_session(listen=(), connect=()):
     """A zenoh session (close it, or use it in a `with`)."""
     tune_environment()
-    import zenoh
-
     return zenoh.open(config(listen, connect))
 
 
@@ -74,3 +75,24 @@ def check_endpoint(endpoint: str) -> str:
     if proto != "unixsock-stream" and (not host or not port.isdigit() or not 0 <= int(port) <= 65535):
         raise ValueError(f"endpoint {endpoint!r}: expected PROTOCOL/HOST:PORT, e.g. {DEFAULT_ENDPOINT}")
     return endpoint
+
+
+def ask(session, key: str, payload: bytes, timeout: float):
+    """Query `key` and return the first successful reply's payload as bytes, or None after
+    `timeout` seconds.  A query that finds no queryable returns at once; it is then sent
+    again (zenoh may still be connecting), but a query that reached one and timed out is
+    not, so a request with side effects is never made twice."""
+    import time
+
+    due = time.monotonic() + timeout
+    while True:
+        left = due - time.monotonic()
+        if left <= 0:
+            return None
+        sent = time.monotonic()
+        for reply in session.get(key, payload=payload, timeout=left):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        if time.monotonic() - sent >= 0.9 * left:
+            return None
+        time.sleep(0.05)

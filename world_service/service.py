@@ -34,7 +34,7 @@ import numpy as np
 from protocol import messages as m
 from protocol.keys import Keys
 from protocol.seeds import world_seed
-from protocol.session import open_session
+from protocol.session import RELIABLE, open_session
 
 from .engine import NO_ACTION, CubeWorld
 from .maps import MapError, parse_map, render_map
@@ -117,7 +117,7 @@ class WorldService:
             s.liveliness().declare_subscriber(self.keys.every_alive, lambda x: self.inbox.put(("alive", x))),
         ]
         self._metrics = s.declare_publisher(self.keys.metrics)
-        self._events = s.declare_publisher(self.keys.events)
+        self._events = s.declare_publisher(self.keys.events, congestion_control=RELIABLE)
         self._view = s.declare_publisher(self.keys.view)
         self._token = s.liveliness().declare_token(self.keys.world_alive)
 
@@ -209,7 +209,7 @@ class WorldService:
                 return
             self.engine.add_agent(agent.colour)
             agent.attached, agent.new_try, agent.misses = True, True, 0
-            agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id))
+            agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
             self._event("attached", agent)
 
     def _expire_pending(self) -> None:

@@ -18,7 +18,7 @@ from agent_worker.worker import run_worker
 from protocol import messages as m
 from protocol.arguments import endpoint, float_in, int_in, run_id
 from protocol.keys import Keys
-from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, open_session
+from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, ask, open_session
 from world_service import command as world_command
 
 from ..checks import UsageError
@@ -72,16 +72,14 @@ def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
     """The current table of a live agent, asked from its worker's policy queryable."""
     keys = Keys(args.run)
     with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:
-        time.sleep(0.2)  # let gossip find the worker
-        for reply in session.get(keys.policy(args.copy_from), payload=m.encode(m.PolicyGet()), timeout=10):
-            if reply.ok is None:
-                continue
-            answer = m.decode(reply.ok.payload.to_bytes(), m.Policy, m.Failed)
-            if isinstance(answer, m.Failed):
-                raise UsageError(f"agent {args.copy_from} of run {args.run} refused: {answer.reason}")
-            theta = np.frombuffer(answer.params, dtype="<f8").reshape(answer.shape).copy()
-            return theta, {"cloned_from": args.copy_from, "run": args.run, "at_tick": answer.tick,
-                           "parent_lineage": answer.lineage}
+        answer = ask(session, keys.policy(args.copy_from), m.encode(m.PolicyGet()), 10.0)
+        if answer is not None:
+            reply = m.decode(answer, m.Policy, m.Failed)
+            if isinstance(reply, m.Failed):
+                raise UsageError(f"agent {args.copy_from} of run {args.run} refused: {reply.reason}")
+            theta = np.frombuffer(reply.params, dtype="<f8").reshape(reply.shape).copy()
+            return theta, {"cloned_from": args.copy_from, "run": args.run, "at_tick": reply.tick,
+                           "parent_lineage": reply.lineage}
     raise UsageError(f"no agent {args.copy_from} answered in run {args.run} at "
                      f"{', '.join(args.connect or [DEFAULT_ENDPOINT])}")
 
@@ -130,5 +128,4 @@ def watch(args: argparse.Namespace) -> int:
 
 
 def _control(session, keys: Keys, op: str, **args) -> None:
-    for _ in session.get(keys.control, payload=m.encode(m.Control(op, args)), timeout=5):
-        pass
+    ask(session, keys.control, m.encode(m.Control(op, args)), 5.0)

@@ -1,0 +1,125 @@
+"""The same run in both runtimes: in-process (the oracle) and multi-process over zenoh give
+the same fusions at the same ticks and bit-identical final parameters, with a fixed roster,
+with agents joining mid-run by cloning, and with junk on the wire."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agent_worker import params
+from agent_worker.registry import LearnerSpec
+from orchestrator.curriculum import Curriculum, Experiment, load_curriculum
+from orchestrator.training import RunConfig, run_curriculum, train_in_process
+from orchestrator.zenoh_runtime import ZenohRuntime
+from protocol.session import free_loopback_endpoint
+from world_service.rules import alternating_colours
+
+SEED = 11
+
+
+def short_paper(scale: int = 25) -> Curriculum:
+    """The paper curriculum with 1/scale of its tries."""
+    return Curriculum(tuple(replace(e, tries=max(1, e.tries // scale)) for e in load_curriculum("paper").experiments))
+
+
+def grown(curriculum: Curriculum, agents: int, cubes: int, tries: int) -> Curriculum:
+    experiment = Experiment(50, tries, 10, 10, None, f"grown to {agents}", alternating_colours(agents),
+                            alternating_colours(cubes))
+    return Curriculum(curriculum.experiments + (experiment,))
+
+
+def zenoh_run(config: RunConfig, run_dir: Path, run: str):
+    runtime = ZenohRuntime(run, config.seed, config.rules, run_dir, free_loopback_endpoint())
+    try:
+        return run_curriculum(config, runtime)
+    finally:
+        runtime.close()
+
+
+def assert_same(a, b) -> None:
+    assert np.array_equal(a.tables.theta, b.tables.theta)
+    assert [e.mean for e in a.curve.efficiency] == [e.mean for e in b.curve.efficiency]
+    assert a.tables.meta["agents"] == b.tables.meta["agents"]
+
+
+@pytest.mark.parametrize("learner", [LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), LearnerSpec("qlearning")])
+def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner):
+    config = RunConfig(short_paper(), seed=SEED, batch=1, learner=learner, window=200)
+    inprocess = train_in_process(config)
+    assert np.abs(inprocess.tables.theta).sum() > 0 and sum(e.mean for e in inprocess.curve.efficiency) > 0
+    assert_same(inprocess, zenoh_run(config, tmp_path, "fixed"))
+
+
+def test_agents_joining_mid_run_by_cloning_give_the_in_process_trajectory(tmp_path):
+    config = RunConfig(grown(short_paper(), 6, 4, 6), seed=SEED + 1, batch=1, window=100)
+    inprocess = train_in_process(config)
+    multiprocess = zenoh_run(config, tmp_path, "grown")
+    assert_same(inprocess, multiprocess)
+    lineage = [a["lineage"] for a in multiprocess.tables.meta["agents"]]
+    assert [x.get("cloned_from") for x in lineage] == [None, None, 0, 1, 0, 1]
+    first = multiprocess.tables.meta["experiments"][-1]["first_tick"]
+    assert {x["at_tick"] for x in lineage[2:]} == {first}
+
+
+def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path):
+    config = RunConfig(short_paper(50), seed=SEED + 2, batch=1, window=100)
+    endpoint = free_loopback_endpoint()
+    runtime = ZenohRuntime("sprayed", config.seed, config.rules, tmp_path, endpoint)
+    sprayer = subprocess.Popen([sys.executable, "-m", "tests.runtime.junk", "sprayed", endpoint, "4"],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        multiprocess = run_curriculum(config, runtime)
+        rejected = runtime.control("status")["rejections"]
+    finally:
+        sent = int(sprayer.communicate(timeout=30)[0].split()[-1])
+        runtime.close()
+    assert sent > 5000 and sum(rejected.values()) > 1000
+    assert_same(train_in_process(config), multiprocess)
+
+
+def test_kill_9_of_a_worker_mid_run(tmp_path):
+    """The world goes on, the run ends normally, and the killed agent's last checkpoint loads
+    and can be attached again."""
+    runtime = ZenohRuntime("killed", SEED, RunConfig(short_paper()).rules, tmp_path, free_loopback_endpoint(),
+                           checkpoint_every=50)
+    try:
+        runtime.configure(8, 8, [0, 1])
+        agents = [runtime.add_agent(c, LearnerSpec("olpomdp")) for c in (0, 1, 1)]
+        for _ in range(3):
+            runtime.run_try(50, None)
+        victim = runtime._workers[agents[1]]
+        victim.process.kill()
+        for _ in range(3):
+            assert runtime.run_try(50, None).shape == (1, 50)  # the world goes on without it
+        assert sorted(runtime.agents) == [agents[0], agents[2]]
+        checkpoint = tmp_path / "agents" / f"agent-{agents[1]}.npz"
+        saved = params.load(checkpoint)
+        assert saved.meta["ticks_acted"] >= 100
+        again = runtime.add_agent(1, LearnerSpec("olpomdp"), saved.theta[0], {"restarted_from": str(checkpoint)})
+        runtime.run_try(20, None)
+        assert np.array_equal(runtime.params(again)[0], runtime.policy(again)) and again not in agents
+    finally:
+        runtime.close()
+    assert "left: its worker is gone" in (tmp_path / "logs" / "world.log").read_text()
+
+
+def test_igrl_run_and_igrl_train_write_the_same_parameters(tmp_path):
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks=6\ntries=40\nmap='''\n......\n.YybB.\n......\n'''\n"
+                          "[[experiment]]\nticks=50\ntries=4\nrandom={width=8,height=8}\nagents=4\ncubes=2\n")
+    igrl = Path(sys.executable).with_name("igrl")
+    common = ["--curriculum", str(curriculum), "--seed", "5", "--quiet"]
+    subprocess.run([str(igrl), "train", *common, "--batch", "1", "--out", str(tmp_path / "train.npz")], check=True)
+    subprocess.run([str(igrl), "run", *common, "--out", str(tmp_path / "run.npz"), "--run-id", "cli",
+                    "--listen", free_loopback_endpoint()], check=True, capture_output=True)
+    a, b = params.load(tmp_path / "train.npz"), params.load(tmp_path / "run.npz")
+    assert a.theta.shape == (1, 4, 256, 4) and np.array_equal(a.theta, b.theta)
+    assert a.meta["world_seeds"] == b.meta["world_seeds"]
+    assert sorted(p.name for p in (tmp_path / "run.npz.run" / "agents").iterdir()) == [
+        f"agent-{i}.npz" for i in range(4)]
