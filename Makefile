@@ -11,20 +11,23 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# The main job: incremental learning of 2 agents and 2 cubes (the paper curriculum, then
-# learning goes on in the 8x8 world), then its measure in the Table 2 setting beside random agents.
+# The main job, as a real multi-process run over zenoh on loopback (a world service and one
+# worker process per agent): the paper curriculum for 2 agents and 2 cubes, more learning on
+# 8x8, then the group grows on 10x10 by cloning (4 agents, then 8) and goes on learning; then
+# the learned policies, fixed, in the Table 2 setting beside random agents.
 RUN := runs/main
 run: $(STAMP)
-	$(BIN)/igrl train --curriculum paper --then-ticks 40000 --batch 32 --seed 1 \
-		--out $(RUN)/2a2c.npz --curve-out $(RUN)/2a2c-training.json
-	$(BIN)/igrl evaluate --params $(RUN)/2a2c.npz --width 10 --height 10 --agents 2 --cubes 2 --seed 1000
-	$(BIN)/igrl evaluate --random --width 10 --height 10 --agents 2 --cubes 2 --seed 1000
+	$(BIN)/igrl run --curriculum paper-grow --seed 1 --out $(RUN)/params.npz --curve-out $(RUN)/curve.json
+	$(BIN)/igrl evaluate --params $(RUN)/params.npz --agents 2 --cubes 2 --seed 1000
+	$(BIN)/igrl evaluate --params $(RUN)/params.npz --agents 8 --cubes 4 --seed 1000
+	$(BIN)/igrl evaluate --random --agents 8 --cubes 4 --seed 1000
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_engine.py
+	$(BIN)/python bench/bench_lockstep.py
 
 clean:
 	rm -rf $(VENV) runs
