@@ -194,3 +194,21 @@ def test_junk_on_every_key_is_rejected_and_counted(procs, session, endpoint):
     assert agents == [0, welcome.agent]  # no junk joined, no junk leave took agent 0 away
     alive.undeclare()
     watcher.control("shutdown")
+
+
+def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
+    run = "watched"
+    start_world(procs, run, endpoint, "--free-run", "40", "--width", "5", "--height", "4", "--cubes", "2")
+    watcher = Watcher(session, run)
+    watcher.wait_world()
+    start_worker(procs, run, endpoint, "yellow", "y")
+    watcher.event("attached")
+    igrl = str(Path(sys.executable).with_name("igrl"))
+    once = subprocess.run([igrl, "watch", run, "--connect", endpoint, "--once"], capture_output=True, text=True,
+                          timeout=60)
+    assert once.returncode == 0 and "ticks/s, 1 agents" in once.stdout, once.stderr
+    grid = subprocess.run([igrl, "watch", run, "--connect", endpoint, "--grid", "--seconds", "3"],
+                          capture_output=True, text=True, timeout=60)
+    rows = [line for line in grid.stdout.splitlines() if len(line) == 5 and set(line) <= set(".YByb")]
+    assert len(rows) >= 4 and any("Y" in r for r in rows), grid.stdout
+    watcher.control("shutdown")

@@ -123,3 +123,37 @@ def test_igrl_run_and_igrl_train_write_the_same_parameters(tmp_path):
     assert a.meta["world_seeds"] == b.meta["world_seeds"]
     assert sorted(p.name for p in (tmp_path / "run.npz.run" / "agents").iterdir()) == [
         f"agent-{i}.npz" for i in range(4)]
+
+
+def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tmp_path):
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks=6\ntries=400\nmap='''\n......\n.YybB.\n......\n'''\n"
+                          "[[experiment]]\nticks=50\ntries=60\nrandom={width=8,height=8}\n")
+    igrl = str(Path(sys.executable).with_name("igrl"))
+    job = ["--curriculum", str(curriculum), "--seed", "8", "--checkpoint-every", "300"]
+    out = tmp_path / "run.npz"
+    command = [igrl, "run", *job, "--out", str(out), "--run-id", "ctrlc", "--listen", free_loopback_endpoint()]
+    proc = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    lines = []
+    for line in proc.stderr:  # wait until the run is under way
+        lines.append(line)
+        if "attach more agents" in line:
+            break
+    import time
+
+    time.sleep(3.0)
+    proc.send_signal(subprocess.signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait(60) == 130, "".join(lines) + rest
+    assert "interrupted at tick" in rest and "--resume" in rest and "Traceback" not in rest
+    checkpoint = params.load(out)
+    assert checkpoint.meta["complete"] is False and 0 < checkpoint.meta["ticks"] < 5400
+    workers = sorted((tmp_path / "run.npz.run" / "agents").iterdir())
+    assert [p.name for p in workers] == ["agent-0.npz", "agent-1.npz"]
+    resumed = subprocess.run([*command[:-2], "--listen", free_loopback_endpoint(), "--resume", str(out)],
+                             capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    subprocess.run([igrl, "train", *job, "--batch", "1", "--out", str(tmp_path / "train.npz"), "--quiet"],
+                   check=True)
+    finished, oracle = params.load(out), params.load(tmp_path / "train.npz")
+    assert finished.meta["complete"] and np.array_equal(finished.theta, oracle.theta)
