@@ -35,6 +35,7 @@ class Stream(IntEnum):
     RESPAWN = 4  # counters: tick, cube id
     PLACE_CUBE = 5  # counters: tick, cube id
     PLACE_AGENT = 6  # counters: tick, agent id
+    DERIVED = 7  # counters: what for (run seeds of an experiment's phases, protocol.seeds.derived_seed)
 
 
 def _mix(x: np.ndarray) -> np.ndarray:

@@ -38,3 +38,9 @@ def world_seeds(run_seed: int, batch: int, first: int = 0) -> np.ndarray:
 def world_seed(run_seed: int, world: int = 0) -> int:
     """The world seed of world `world` of a run."""
     return int(world_seeds(run_seed, 1, world)[0])
+
+
+def derived_seed(run_seed: int, *counters: int) -> int:
+    """A run seed for one phase of an experiment (training a cell, measuring it...), from the
+    experiment's seed and integers naming the phase: key(S, DERIVED, *counters)."""
+    return int(key(np.uint64(check_seed(run_seed)), Stream.DERIVED, *counters)[0])
