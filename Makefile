@@ -6,9 +6,10 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test bench clean
 
-$(STAMP): pyproject.toml
+# The pettingzoo extra too, so that its tests run (they skip where it is missing).
+$(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo]'
 	touch $(STAMP)
 
 # The main job: incremental learning of 2 agents and 2 cubes (the paper curriculum, then
