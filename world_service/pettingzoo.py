@@ -31,7 +31,6 @@ placement (map=None) or from the map.
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 from typing import Any
 
@@ -83,22 +82,8 @@ class CubeWorldEnv(ParallelEnv):
         episode starts from it, and the map decides the size and the roster: `width`, `height`,
         `agents` and `cubes` may then be left out, and are refused if they disagree with it."""
         self.start = _load(map)
-        if self.start is None:
-            self.width, self.height = _given(width, 10), _given(height, 10)
-            self.agent_colours = alternating_colours(_given(agents, 2))
-            self.cube_colours = alternating_colours(_given(cubes, 2))
-            if not fits(self.width, self.height, len(self.agent_colours), len(self.cube_colours)):
-                raise ValueError(f"{len(self.agent_colours)} agents and {len(self.cube_colours)} cubes do not fit "
-                                 f"a {self.width}x{self.height} grid")
-        else:
-            m = self.start
-            self.width, self.height = m.width, m.height
-            self.agent_colours = tuple(p.colour for p in m.agents)
-            self.cube_colours = tuple(p.colour for p in m.cubes)
-            for name, asked, has in (("width", width, m.width), ("height", height, m.height),
-                                     ("agents", agents, len(m.agents)), ("cubes", cubes, len(m.cubes))):
-                if asked is not None and asked != has:
-                    raise ValueError(f"{name}={asked}, but the map has {name} {has}")
+        roster = _roster(self.start, width, height, agents, cubes)
+        self.width, self.height, self.agent_colours, self.cube_colours = roster
         if not self.agent_colours:
             raise ValueError("the world needs at least one agent")
         if max_ticks < 1:
@@ -111,29 +96,23 @@ class CubeWorldEnv(ParallelEnv):
         self.rules = Rules(fusion_needs_both_agent_colours, fusion_reward, respawn_delay)
         self.possible_agents = [f"{COLOUR_NAMES[c]}_{i}" for i, c in enumerate(self.agent_colours)]
         self.agents: list[str] = []
+        # One space object per agent, always the same (PettingZoo seeds them one by one).
+        self._observation_spaces = {a: _observation_space(observation) for a in self.possible_agents}
+        self._action_spaces = {a: Discrete(N_ACTIONS) for a in self.possible_agents}
         self.state_space = Box(0, STATE_CUBE + 1, (self.height, self.width), np.int8)
-        self.run_seed: int | None = None
-        """The run seed of the episodes, set by reset(seed=...)."""
-        self.episode = -1
-        """k: the current episode is world k of the run seed."""
-        self.world_seed: int | None = None
-        self.tick = 0
-        """Ticks played in this episode (the engine's tick: learners draw by it)."""
+        self.run_seed: int | None = None  # set by reset(seed=...)
+        self.episode = -1  # k: the current episode is world k of the run seed
+        self.world_seed: int | None = None  # world_seed(run_seed, episode)
+        self.tick = 0  # ticks played in this episode: the engine's tick, which learners draw by
         self._world: CubeWorld | None = None
 
     # ------------------------------------------------------------ spaces
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> Space:
-        if self.observation == "raw":
-            return Discrete(N_RAW_OBSERVATIONS)
-        if self.observation == "reduced":
-            return Discrete(N_REDUCED_OBSERVATIONS)
-        return MultiDiscrete(PARTS_NVEC)
+        return self._observation_spaces[agent]
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> Space:
-        return Discrete(N_ACTIONS)
+        return self._action_spaces[agent]
 
     # ------------------------------------------------------------ episodes
 
@@ -238,8 +217,31 @@ def env(**kwargs) -> AECEnv:
     return parallel_to_aec(parallel_env(**kwargs))
 
 
-def _given(value: int | None, default: int) -> int:
-    return default if value is None else value
+def _observation_space(observation: str) -> Space:
+    if observation == "raw":
+        return Discrete(N_RAW_OBSERVATIONS)
+    if observation == "reduced":
+        return Discrete(N_REDUCED_OBSERVATIONS)
+    return MultiDiscrete(PARTS_NVEC)
+
+
+def _roster(start: WorldMap | None, width: int | None, height: int | None, agents: int | None,
+            cubes: int | None) -> tuple[int, int, tuple[int, ...], tuple[int, ...]]:
+    """Grid size, agent colours and cube colours: the map's, or the options' (default 10 x 10,
+    2 agents, 2 cubes, colours alternating from yellow)."""
+    if start is None:
+        width, height = (10 if width is None else width), (10 if height is None else height)
+        agent_colours = alternating_colours(2 if agents is None else agents)
+        cube_colours = alternating_colours(2 if cubes is None else cubes)
+        if not fits(width, height, len(agent_colours), len(cube_colours)):
+            raise ValueError(f"{len(agent_colours)} agents and {len(cube_colours)} cubes do not fit "
+                             f"a {width}x{height} grid")
+        return width, height, agent_colours, cube_colours
+    for name, asked, has in (("width", width, start.width), ("height", height, start.height),
+                             ("agents", agents, len(start.agents)), ("cubes", cubes, len(start.cubes))):
+        if asked is not None and asked != has:
+            raise ValueError(f"{name}={asked}, but the map has {name} {has}")
+    return start.width, start.height, tuple(p.colour for p in start.agents), tuple(p.colour for p in start.cubes)
 
 
 def _load(start: str | Path | WorldMap | None) -> WorldMap | None:

@@ -26,7 +26,7 @@ from agent_worker.step import AgentStep  # noqa: E402
 from orchestrator.inprocess import InProcessRuntime  # noqa: E402
 from protocol.observations import parts  # noqa: E402
 from protocol.seeds import world_seed, world_seeds  # noqa: E402
-from world_service.maps import parse_map, render_map  # noqa: E402
+from world_service.maps import MapError, parse_map, render_map  # noqa: E402
 from world_service.pettingzoo import OBSERVATIONS, CubeWorldEnv, env, parallel_env  # noqa: E402
 from world_service.rules import Rules  # noqa: E402
 
@@ -196,6 +196,17 @@ def test_render_and_state_are_the_map():
     quiet.reset(seed=0)
     with pytest.warns(UserWarning, match="render mode"):
         assert quiet.render() is None
+
+
+def test_a_map_is_text_a_file_or_a_world_map(tmp_path):
+    (tmp_path / "start.map").write_text(NEAR_FUSION)
+    for start in (NEAR_FUSION, tmp_path / "start.map", parse_map(NEAR_FUSION)):
+        environment = parallel_env(map=start, render_mode="ansi", width=7, agents=4)
+        environment.reset(seed=3)
+        assert environment.render() == render_map(parse_map(NEAR_FUSION))
+    (tmp_path / "bad.map").write_text("...\n.x.\n...\n")
+    with pytest.raises(MapError, match="bad.map:2:2: unknown character 'x'"):
+        parallel_env(map=tmp_path / "bad.map")
 
 
 def test_bad_options_and_actions_are_refused():
