@@ -19,8 +19,8 @@ from importlib.metadata import entry_points
 
 import numpy as np
 
-from .learners import DEFAULT_ALPHA, DEFAULT_BETA, Learner, Olpomdp, TabularPolicy, UniformRandom
 from .heuristic import Heuristic
+from .learners import DEFAULT_ALPHA, DEFAULT_BETA, Learner, Olpomdp, TabularPolicy, UniformRandom
 from .qlearning import QLearning
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 
