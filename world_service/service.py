@@ -105,6 +105,7 @@ class WorldService:
         self.stopping = threading.Event()
         self._deferred: list = []  # control queries that arrived during a try
         self._leaving: dict[int, tuple[str, str]] = {}  # agents out at the next tick boundary
+        self._awaiting: dict = {}  # the answers being collected, agent id -> WAIT, ACK or the answer
         self._playing = False
         self._window: list[int] = []
         self._metrics_at = time.monotonic()
@@ -230,6 +231,7 @@ class WorldService:
             return
         if self._playing:
             self._leaving.setdefault(agent.id, (kind, reason))
+            self._awaiting.pop(agent.id, None)  # no need to wait out its deadline
             return
         self._drop(agent, kind, reason)
 
@@ -263,8 +265,6 @@ class WorldService:
                 raise m.ProtocolError("token", f"wrong token for agent {message.agent}")
             if isinstance(message, m.Leave):
                 self._remove(agent, "left", "it asked to leave")
-                if answers is not None:
-                    answers.pop(message.agent, None)
                 return
             expected = None if answers is None else answers.get(message.agent)
             if message.tick != tick or expected not in (WAIT, ACK):
@@ -282,6 +282,7 @@ class WorldService:
 
     def _collect(self, tick: int, answers: dict) -> None:
         """Wait until every agent in `answers` (WAIT or ACK) has answered tick `tick`, or the deadline."""
+        self._awaiting = answers
         due = time.monotonic() + self.config.deadline
         while any(isinstance(v, str) for v in answers.values()):
             left = due - time.monotonic()
@@ -295,6 +296,7 @@ class WorldService:
                 self._agent_message(item[1], tick, answers)
             else:
                 self._handle(item)
+        self._awaiting = {}
 
     # ------------------------------------------------------------ playing
 

@@ -212,3 +212,4 @@ def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
     rows = [line for line in grid.stdout.splitlines() if len(line) == 5 and set(line) <= set(".YByb")]
     assert len(rows) >= 4 and any("Y" in r for r in rows), grid.stdout
     watcher.control("shutdown")
+
