@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 # The pettingzoo extra too, so that its tests run (they skip where it is missing).
 $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo]'
+	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo,figures]'
 	touch $(STAMP)
 
 # The main job, as a real multi-process run over zenoh on loopback (a world service and one

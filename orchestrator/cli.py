@@ -12,7 +12,7 @@ from agent_worker.worker import WorkerError
 from world_service.maps import MapError
 
 from .checks import UsageError
-from .commands import evaluate, inspect, services, train
+from .commands import evaluate, experiment, inspect, services, train
 from .curriculum import CurriculumError
 
 EXIT_USAGE = 2
@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="igrl", formatter_class=_Formatter,
                                      description="Multi-agent systems by incremental gradient RL (docs/cli.md).")
     sub = parser.add_subparsers(dest="command", required=True)
-    for family in (inspect, train, evaluate, services):
+    for family in (inspect, train, evaluate, experiment, services):
         family.add_parsers(sub, _Formatter)
     return parser
 

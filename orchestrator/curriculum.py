@@ -39,13 +39,14 @@ experiment and the field.
 
 from __future__ import annotations
 
+import json
 import tomllib
 from collections import Counter
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from world_service.maps import MapError, WorldMap, parse_map
+from world_service.maps import MapError, WorldMap, parse_map, render_map
 from world_service.rules import COLOUR_NAMES, alternating_colours, fits
 
 FORMAT_VERSION = 1
@@ -257,3 +258,25 @@ def _experiment(entry, where: str, roster) -> Experiment:
         raise CurriculumError(
             f"{where}: {len(agent_colours)} agents and {len(cube_colours)} cubes do not fit {width}x{height}")
     return Experiment(ticks, tries, width, height, None, name, agent_colours, cube_colours)
+
+
+def to_toml(curriculum: Curriculum) -> str:
+    """The curriculum as a file `load_curriculum` reads back (every experiment written out)."""
+    lines = [f"# {curriculum.source}" if curriculum.source else "# a curriculum", f"version = {FORMAT_VERSION}", ""]
+    before = None
+    for e in curriculum.experiments:
+        lines += ["[[experiment]]"]
+        if e.name:
+            lines.append(f"name = {json.dumps(e.name)}")
+        lines += [f"ticks = {e.ticks}", f"tries = {e.tries}"]
+        if e.start is not None:
+            lines += ['map = """', render_map(e.start).rstrip("\n"), '"""']
+        else:
+            lines.append(f"random = {{ width = {e.width}, height = {e.height} }}")
+            if before is None or before.agent_colours != e.agent_colours:
+                lines.append(f"agents = {len(e.agent_colours)}")
+            if before is None or before.cube_colours != e.cube_colours:
+                lines.append(f"cubes = {len(e.cube_colours)}")
+        lines.append("")
+        before = e
+    return "\n".join(lines)

@@ -1,0 +1,75 @@
+"""The paper's experiments in their quick settings, as a user runs them: the numbers they
+measure (random near zero, learned well above it, incremental above raw), not only that they ran."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+IGRL = Path(sys.executable).with_name("igrl")
+
+
+def experiment(name, folder, *extra):
+    proc = subprocess.run([str(IGRL), "experiment", name, "--quick", "--json", "--quiet", "--out", str(folder),
+                           *extra], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    for name_ in ("command.txt", "seeds.json", "curriculum.toml", "results.json", "results.csv", "summary.txt"):
+        assert (folder / name_).stat().st_size > 0, name_
+    assert result["figures"] and all(Path(p).exists() for p in result["figures"])
+    return result
+
+
+def test_table2_quick(tmp_path):
+    result = experiment("table2", tmp_path)
+    cells = {(c["grid"], c["agents"], c["cubes"]): c for c in result["cells"]}
+    for (grid, agents, cubes), cell in cells.items():
+        assert set(cell) >= {"grid", "agents", "cubes", "mean", "ci95", "paper", "seeds"}
+        assert cell["seeds"] == [1] and cell["mean"] >= 0
+        if grid == "random":
+            assert cell["mean"] < 3, cell  # random policies are bad, whatever their number
+    assert cells["fixed-2a2c", 2, 2]["mean"] > cells["random", 2, 2]["mean"] + 2
+    assert cells["learned-in-group", 20, 10]["mean"] > 3 * cells["random", 20, 10]["mean"] + 5
+    assert cells["fixed-2a2c", 2, 2]["paper"] == 40.4
+
+
+def test_fig2_quick_the_curriculum_beats_raw_learning(tmp_path):
+    result = experiment("fig2", tmp_path)
+    incremental = [p for p in result["points"] if p["curve"] == "incremental"]
+    raw = [p for p in result["points"] if p["curve"] == "raw"]
+    assert incremental and raw and incremental[-1]["tick"] == raw[-1]["tick"]
+    assert all(p["tick"] > result["curriculum_ticks"] for p in incremental)
+    assert incremental[-1]["mean"] > raw[-1]["mean"] + 2
+
+
+@pytest.mark.parametrize("name", ["fig3", "fig4"])
+def test_group_figures_quick(tmp_path, name):
+    result = experiment(name, tmp_path)
+    labels = {p["curve"] for p in result["points"]}
+    assert {"4a4c scratch", "8a4c scratch"} <= labels
+    if name == "fig4":
+        for group in ("4a4c", "8a4c"):
+            cloned = [p["mean"] for p in result["points"] if p["curve"] == f"{group} cloned"]
+            scratch = [p["mean"] for p in result["points"] if p["curve"] == f"{group} scratch"]
+            assert sum(cloned) > sum(scratch)  # copies of 2a2c policies start far ahead
+
+
+def test_tune_quick(tmp_path):
+    result = experiment("tune", tmp_path, "--alphas", "0.3,3", "--betas", "0.8")
+    rows = {(r["alpha"], r["beta"]): r["mean"] for r in result["rows"]}
+    assert set(rows) == {(0.3, 0.8), (3.0, 0.8)} and rows[0.3, 0.8] > 0
+
+
+def test_without_matplotlib_the_numbers_are_written_and_the_way_to_figures_is_said(tmp_path):
+    code = ("import sys; sys.modules['matplotlib'] = None; from orchestrator.cli import main; "
+            f"sys.exit(main(['experiment', 'tune', '--quick', '--quiet', '--alphas', '0.3', '--betas', '0.8', "
+            f"'--out', {str(tmp_path)!r}]))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "matplotlib is not installed" in proc.stdout and "igrl experiment replot" in proc.stdout
+    assert (tmp_path / "results.json").exists() and not list(tmp_path.glob("*.png"))
+    replot = subprocess.run([str(IGRL), "experiment", "replot", "--out", str(tmp_path)], capture_output=True,
+                            text=True)
+    assert replot.returncode == 0 and (tmp_path / "tune.png").exists()
