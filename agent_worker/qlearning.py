@@ -23,19 +23,16 @@ class QLearning(TabularPolicy):
 
     def __init__(self, q: np.ndarray, seeds, agent_ids, alpha: float = 0.1, gamma: float = 0.9,
                  temperature: float = 0.2) -> None:
-        super().__init__(q, seeds, agent_ids)
+        if not 1e-3 <= temperature <= 1e3:
+            raise ValueError(f"temperature must lie in [0.001, 1000], got {temperature}")
+        super().__init__(q, seeds, agent_ids, scale=1.0 / temperature)
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha must lie in [0, 1], got {alpha}")
         if not 0.0 <= gamma < 1.0:
             raise ValueError(f"gamma must lie in [0, 1), got {gamma}")
-        if not 1e-3 <= temperature <= 1e3:
-            raise ValueError(f"temperature must lie in [0.001, 1000], got {temperature}")
         self.alpha, self.gamma, self.temperature = float(alpha), float(gamma), float(temperature)
         self._pending: tuple[np.ndarray, np.ndarray] | None = None  # rows and actions awaiting s_{t+1}
         self._rewards = np.zeros(self.n)
-
-    def _preferences(self, rows: np.ndarray) -> np.ndarray:
-        return np.take(self._table, rows, axis=0) / self.temperature
 
     def _update(self, bootstrap: np.ndarray) -> None:
         rows, actions = self._pending
@@ -50,10 +47,10 @@ class QLearning(TabularPolicy):
         observations = self.checked(observations)
         if self._pending is not None:
             self._update(np.take(self._table, self._row0 + observations, axis=0).max(axis=1))
-        return super().act(observations, tick)  # draws from the updated table
+        return super().act(observations, tick)  # draws from the updated table, softmax(Q / temperature)
 
     def observe(self, rewards: np.ndarray) -> None:
-        self._pending = (self._row0 + self._obs, self._actions)
+        self._pending = (self._row0 + self._obs, self._actions.copy())
         self._rewards = np.asarray(rewards, dtype=np.float64)
 
     def set_params(self, params: np.ndarray) -> None:

@@ -129,8 +129,22 @@ class Worker:
             elif kind == "policy":
                 self._policy(payload)
             elif kind == "world" and not str(payload.kind).endswith("PUT"):
-                self.world_gone = True
-                self.reason = "the world service is gone"
+                self._world_gone()
+
+    def _world_gone(self) -> None:
+        """The world's token vanished: a `stop` it sent just before may still be on its way."""
+        due = time.monotonic() + 0.5
+        while time.monotonic() < due:
+            try:
+                kind, payload = self.inbox.get(timeout=max(0.0, due - time.monotonic()))
+            except queue.Empty:
+                break
+            if kind == "tick":
+                self._tick(payload)
+                if self.reason:
+                    return
+        self.world_gone = True
+        self.reason = "the world service is gone"
 
     def _tick(self, sample) -> None:
         try:

@@ -104,6 +104,7 @@ class WorldService:
         self.view = config.view
         self.stopping = threading.Event()
         self._deferred: list = []  # control queries that arrived during a try
+        self._stopped: list[int] = []  # agents sent `stop` at shutdown
         self._leaving: dict[int, tuple[str, str]] = {}  # agents out at the next tick boundary
         self._awaiting: dict = {}  # the answers being collected, agent id -> WAIT, ACK or the answer
         self._playing = False
@@ -142,6 +143,7 @@ class WorldService:
                 continue
             self._handle(item)
         self._stop_everyone("the world shuts down")
+        self._await_departures()
 
     def close(self) -> None:
         for declared in self._declared:
@@ -249,8 +251,21 @@ class WorldService:
         self._event(kind, agent, reason)
 
     def _stop_everyone(self, reason: str) -> None:
+        self._stopped = [a.id for a in self.agents.values() if a.attached]
         for agent in list(self.agents.values()):
             self._remove(agent, "detached", reason)
+
+    def _await_departures(self, timeout: float = 3.0) -> None:
+        """After `stop`, give the agents a moment to go (their tokens vanish) before the world's
+        own token does: a worker then sees its `stop` before it sees the world gone."""
+        waiting, due = {self.keys.alive(a) for a in self._stopped}, time.monotonic() + timeout
+        while waiting and time.monotonic() < due:
+            try:
+                kind, payload = self.inbox.get(timeout=max(0.0, due - time.monotonic()))
+            except queue.Empty:
+                break
+            if kind == "alive" and not str(payload.kind).endswith("PUT"):
+                waiting.discard(str(payload.key_expr))
 
     # ------------------------------------------------------------ messages from agents
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from agent_worker.learners import Olpomdp, TabularPolicy, UniformRandom, sample
+from agent_worker.learners import Olpomdp, TabularPolicy, UniformRandom
+from protocol.draws import Stream, key, uniform
 
 
 def softmax(x):
@@ -12,10 +13,18 @@ def softmax(x):
 
 
 def test_sampling_is_inverse_cdf():
-    p = np.array([[0.25, 0.25, 0.25, 0.25]] * 5)
-    u = np.array([0.0, 0.2499, 0.25, 0.7, 0.9999])
-    assert sample(p, u).tolist() == [0, 0, 1, 2, 3]
-    assert sample(np.array([[0.0, 1.0, 0.0, 0.0]]), np.array([0.9999999])).tolist() == [1]
+    """The first action whose cumulative probability exceeds u = uniform(key(seed, ACTION, id, tick))."""
+    rng = np.random.default_rng(4)
+    n, tick = 5000, 17
+    theta = rng.normal(size=(n, 3, 4)) * 2
+    seeds, ids = rng.integers(0, 2**40, n).astype(np.uint64), rng.integers(0, 50, n)
+    obs = rng.integers(0, 3, n)
+    actions = TabularPolicy(theta, seeds, ids).act(obs, tick)
+    u = uniform(key(seeds, Stream.ACTION, ids, tick))
+    cdf = np.cumsum([softmax(theta[i, obs[i]]) for i in range(n)], axis=1)
+    assert actions.tolist() == [int(np.sum(c[:-1] <= x)) for c, x in zip(cdf, u)]
+    one_hot = TabularPolicy(np.log([[[1e-300, 1.0, 1e-300, 1e-300]]] * 3), seeds[:3], ids[:3])
+    assert one_hot.act(np.zeros(3, dtype=int), tick).tolist() == [1, 1, 1]
 
 
 def test_hand_worked_steps():
