@@ -6,7 +6,8 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test bench clean
 
-$(STAMP): pyproject.toml
+# The install compiles the rules kernel (setup.py), so a change to its C sources reinstalls.
+$(STAMP): pyproject.toml setup.py world_service/_kernel.c protocol/draws.h
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
@@ -27,4 +28,4 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_engine.py
 
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) runs build world_service/*.so
