@@ -52,6 +52,31 @@ class RefWorld:
             world.cube_colours[j] = p.colour
         return world
 
+    @classmethod
+    def placed_randomly(cls, width: int, height: int, seed: int, tick: int, agent_colours, cube_colours,
+                        rules: Rules = Rules()) -> RefWorld:
+        """Spec 5's random placement: cubes by id on the m-th empty inner cell, then agents by
+        id on the m-th empty cell (reading order), m = floor(u * empty cells)."""
+        world = cls(width, height, seed, rules, tick=tick)
+        for j, colour in enumerate(cube_colours):
+            world.cube_colours[j] = colour
+            x, y = world.pick(Stream.PLACE_CUBE, j, inner_only=True)
+            world.cubes[j] = Thing(x, y, colour)
+        for i, colour in enumerate(agent_colours):
+            x, y = world.pick(Stream.PLACE_AGENT, i, inner_only=False)
+            world.agents[i] = Thing(x, y, colour)
+        return world
+
+    def add_agent(self, colour: int, agent: int) -> None:
+        """Agent `agent` joins on a random empty cell (stream PLACE_AGENT)."""
+        x, y = self.pick(Stream.PLACE_AGENT, agent, inner_only=False)
+        self.agents[agent] = Thing(x, y, colour)
+
+    def pick(self, stream: Stream, counter: int, inner_only: bool) -> tuple[int, int]:
+        empty = [(x, y) for y in range(self.height) for x in range(self.width)
+                 if (self.is_inner(x, y) or not inner_only) and self.object_at(x, y) is None]
+        return empty[int(draw(self.seed, stream, self.tick, counter) * len(empty))]
+
     def snapshot(self) -> WorldMap:
         return WorldMap(
             self.width,
