@@ -34,23 +34,28 @@
 #define NOT_ON_GRID (-1)
 #define ABSENT (-1)
 #define N_FIELDS 6 /* oa, cy, cb, ny, nb, raw */
-#define SMALL_SORT 24
+#define SMALL_RANK 8  /* lists this short are sorted by ranks, without a branch */
+#define SMALL_SORT 32 /* and up to this long by insertion; longer ones by qsort */
 
 /* ------------------------------------------------------------------ directions */
+
+/* cond ? a : b, without a branch: the directions below depend on data that no branch
+ * predictor can guess, and a mispredicted branch costs more than the whole function. */
+static inline int64_t pick(int64_t cond, int64_t a, int64_t b)
+{
+    return b ^ ((a ^ b) & -cond);
+}
 
 /* dir(oa): the dominant axis; an exact diagonal turns clockwise-first (NE->N, SE->E...). */
 static inline int64_t direction4(int64_t dx, int64_t dy)
 {
-    int64_t ax = dx < 0 ? -dx : dx, ay = dy < 0 ? -dy : dy;
-    if (ax > ay)
-        return dx > 0 ? 1 : 3;
-    if (ay > ax)
-        return dy > 0 ? 2 : 0;
-    if (dx == 0)
-        return 0;
-    if (dx > 0)
-        return dy < 0 ? 0 : 1;
-    return dy > 0 ? 2 : 3;
+    int64_t ax = pick(dx < 0, -dx, dx), ay = pick(dy < 0, -dy, dy);
+    int64_t east = dx > 0, south = dy > 0;
+    int64_t horizontal = 3 - 2 * east;                   /* E or W */
+    int64_t vertical = 2 * south;                        /* S or N */
+    int64_t diagonal = pick(east, south, 3 - south);     /* NE->N, SE->E; SW->S, NW->W */
+    diagonal = pick(dx == 0, 0, diagonal);               /* (0, 0): N */
+    return pick(ax > ay, horizontal, pick(ay > ax, vertical, diagonal));
 }
 
 /* dir(cy), dir(cb): round(atan2(dx, -dy) / 45 deg) mod 8, in integers.  The offset is within
@@ -59,18 +64,13 @@ static inline int64_t direction4(int64_t dx, int64_t dy)
  * offset but (0, 0) lies on a boundary, and the test is exact. */
 static inline int64_t sector8(int64_t dx, int64_t dy)
 {
-    int64_t ax = dx < 0 ? -dx : dx, ay = dy < 0 ? -dy : dy;
-    int64_t lo = ax < ay ? ax : ay, hi = ax < ay ? ay : ax;
-    if (hi == 0)
-        return 0;
-    if ((lo + hi) * (lo + hi) < 2 * hi * hi) { /* near an axis */
-        if (ay > ax)
-            return dy < 0 ? 0 : 4;
-        return dx > 0 ? 2 : 6;
-    }
-    if (dx > 0)
-        return dy < 0 ? 1 : 3;
-    return dy > 0 ? 5 : 7;
+    int64_t ax = pick(dx < 0, -dx, dx), ay = pick(dy < 0, -dy, dy);
+    int64_t lo = pick(ax < ay, ax, ay), hi = pick(ax < ay, ay, ax);
+    int64_t east = dx > 0, south = dy > 0;
+    int64_t axis = pick(ay > ax, 4 * south, 6 - 4 * east);    /* N or S; E or W */
+    int64_t diagonal = pick(east, 1 + 2 * south, 7 - 2 * south); /* NE or SE; NW or SW */
+    int64_t sector = pick((lo + hi) * (lo + hi) < 2 * hi * hi, axis, diagonal);
+    return pick(hi == 0, 0, sector);
 }
 
 /* ------------------------------------------------------------------ sorting */
@@ -89,21 +89,31 @@ static int keyed_cmp(const void *pa, const void *pb)
 }
 
 /* By increasing key, ties by increasing id (ids are distinct): numpy's stable argsort of
- * the keys of ids listed in increasing order. */
+ * the keys of ids listed in increasing order.  The keys are random, so every branch of an
+ * insertion sort is a coin toss: the shortest lists are ranked without a branch instead. */
 static void sort_keyed(keyed *v, Py_ssize_t n)
 {
-    if (n > SMALL_SORT) {
-        qsort(v, (size_t)n, sizeof *v, keyed_cmp);
-        return;
-    }
-    for (Py_ssize_t i = 1; i < n; i++) {
-        keyed x = v[i];
-        Py_ssize_t j = i;
-        while (j > 0 && keyed_cmp(&v[j - 1], &x) > 0) {
-            v[j] = v[j - 1];
-            j--;
+    if (n <= SMALL_RANK) {
+        keyed sorted[SMALL_RANK];
+        for (Py_ssize_t i = 0; i < n; i++) {
+            Py_ssize_t rank = 0;
+            for (Py_ssize_t j = 0; j < n; j++)
+                rank += (v[j].key < v[i].key) | ((v[j].key == v[i].key) & (v[j].id < v[i].id));
+            sorted[rank] = v[i];
         }
-        v[j] = x;
+        memcpy(v, sorted, (size_t)n * sizeof *v);
+    } else if (n <= SMALL_SORT) {
+        for (Py_ssize_t i = 1; i < n; i++) {
+            keyed x = v[i];
+            Py_ssize_t j = i;
+            while (j > 0 && keyed_cmp(&v[j - 1], &x) > 0) {
+                v[j] = v[j - 1];
+                j--;
+            }
+            v[j] = x;
+        }
+    } else {
+        qsort(v, (size_t)n, sizeof *v, keyed_cmp);
     }
 }
 
@@ -147,7 +157,7 @@ static int64_t take_mth_free(int64_t *taken, Py_ssize_t n, int64_t m)
 /* ------------------------------------------------------------------ the kernel object */
 
 enum { V_GRID, V_AGENT_CELL, V_CUBE_CELL, V_LEFT_TICK, V_LEFT_RANK, V_AGENT_COLOUR, V_AGENT_PRESENT,
-       V_CUBE_COLOUR, V_INNER, V_BLANK, V_SEEDS, N_VIEWS };
+       V_CUBE_COLOUR, V_INNER, V_BLANK, V_CELL_X, V_CELL_Y, V_SEEDS, N_VIEWS };
 
 typedef struct {
     PyObject_HEAD
@@ -159,6 +169,7 @@ typedef struct {
     const int8_t *agent_colour, *cube_colour;
     const uint8_t *present, *inner;
     const int32_t *blank;
+    const int64_t *cell_x, *cell_y; /* a cell's x and y (-1 and W or H on the wall ring) */
     int64_t steps[4];
     int needs_both;
     double reward;
@@ -171,8 +182,10 @@ typedef struct {
     uint8_t *cube_used;    /* C */
     keyed *due;            /* C: cubes waiting, by order of leaving */
     int64_t *taken;        /* A + C + 1: occupied cells, sorted */
-    int64_t *ox, *oy;      /* A + C: positions for perception */
-    int64_t *ids;          /* A */
+    int64_t *ox, *oy;      /* A + C: positions for perception, grouped by kind and colour */
+    int64_t *ids;          /* A + C: the ids of those objects */
+    int64_t *roster;       /* A + C: ids of agents and cubes, listed once per call */
+    Py_ssize_t n_present;  /* of roster, for a tick: the present agents, by id */
 } Kernel;
 
 static void kernel_release(Kernel *k)
@@ -190,12 +203,13 @@ static void kernel_release(Kernel *k)
     PyMem_Free(k->ox);
     PyMem_Free(k->oy);
     PyMem_Free(k->ids);
+    PyMem_Free(k->roster);
     k->prefix = NULL;
     k->order = NULL;
     k->cand = NULL;
     k->fused = k->cube_used = NULL;
     k->due = NULL;
-    k->taken = k->ox = k->oy = k->ids = NULL;
+    k->taken = k->ox = k->oy = k->ids = k->roster = NULL;
 }
 
 static void kernel_dealloc(Kernel *k)
@@ -245,17 +259,19 @@ static void *scratch(Py_ssize_t n, size_t size)
 static int kernel_init(Kernel *k, PyObject *args, PyObject *kwds)
 {
     static char *names[] = {"width", "height", "grid", "agent_cell", "cube_cell", "left_tick", "left_rank",
-                            "agent_colour", "agent_present", "cube_colour", "inner", "blank", "seeds",
+                            "agent_colour", "agent_present", "cube_colour", "inner", "blank", "cell_x",
+                            "cell_y", "seeds",
                             "needs_both_colours", "fusion_reward", "respawn_delay", NULL};
     Py_ssize_t W, H;
     PyObject *obj[N_VIEWS];
     int needs_both;
     double reward;
     long long delay;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "nnOOOOOOOOOOOpdL", names, &W, &H, &obj[V_GRID],
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "nnOOOOOOOOOOOOOpdL", names, &W, &H, &obj[V_GRID],
                                      &obj[V_AGENT_CELL], &obj[V_CUBE_CELL], &obj[V_LEFT_TICK], &obj[V_LEFT_RANK],
                                      &obj[V_AGENT_COLOUR], &obj[V_AGENT_PRESENT], &obj[V_CUBE_COLOUR],
-                                     &obj[V_INNER], &obj[V_BLANK], &obj[V_SEEDS], &needs_both, &reward, &delay))
+                                     &obj[V_INNER], &obj[V_BLANK], &obj[V_CELL_X], &obj[V_CELL_Y], &obj[V_SEEDS],
+                                     &needs_both, &reward, &delay))
         return -1;
     kernel_release(k);
     if (W < 3 || H < 3) {
@@ -298,6 +314,8 @@ static int kernel_init(Kernel *k, PyObject *args, PyObject *kwds)
         [V_CUBE_COLOUR] = {"cube_colour", 'i', 1, C, 0},
         [V_INNER] = {"inner", 'b', 1, n_cells, 0},
         [V_BLANK] = {"blank", 'i', 4, n_cells, 0},
+        [V_CELL_X] = {"cell_x", 'i', 8, n_cells, 0},
+        [V_CELL_Y] = {"cell_y", 'i', 8, n_cells, 0},
         [V_SEEDS] = {"seeds", 'u', 8, B, 0},
     };
     for (int i = 0; i < N_VIEWS; i++) {
@@ -315,6 +333,8 @@ static int kernel_init(Kernel *k, PyObject *args, PyObject *kwds)
     k->cube_colour = v[V_CUBE_COLOUR].buf;
     k->inner = v[V_INNER].buf;
     k->blank = v[V_BLANK].buf;
+    k->cell_x = v[V_CELL_X].buf;
+    k->cell_y = v[V_CELL_Y].buf;
     for (Py_ssize_t a = 0; a < A; a++)
         if (k->agent_colour[a] != 0 && k->agent_colour[a] != 1) {
             PyErr_Format(PyExc_ValueError, "agent %zd has colour %d; colours are 0 (yellow) and 1 (blue)", a,
@@ -343,9 +363,10 @@ static int kernel_init(Kernel *k, PyObject *args, PyObject *kwds)
     k->taken = scratch(A + C + 1, sizeof *k->taken);
     k->ox = scratch(A + C, sizeof *k->ox);
     k->oy = scratch(A + C, sizeof *k->oy);
-    k->ids = scratch(A, sizeof *k->ids);
+    k->ids = scratch(A + C, sizeof *k->ids);
+    k->roster = scratch(A + C, sizeof *k->roster);
     if (!k->prefix || !k->order || !k->cand || !k->fused || !k->cube_used || !k->due || !k->taken || !k->ox ||
-        !k->oy || !k->ids) {
+        !k->oy || !k->ids || !k->roster) {
         PyErr_NoMemory();
         return -1;
     }
@@ -399,14 +420,15 @@ static int64_t fuse(Kernel *k, Py_ssize_t b, int64_t tick, const int64_t *act, d
     Py_ssize_t n = 0;
     if (k->C < 2)
         return 0;
-    for (Py_ssize_t a = 0; a < A; a++) {
-        int64_t d = act[a], cell = ac[a];
-        /* Each candidate is enumerated once, from its west or north agent (action E or S). */
-        if (!k->present[a] || (d != 1 && d != 2) || cell == NOT_ON_GRID)
+    for (Py_ssize_t i = 0; i < k->n_present; i++) {
+        int64_t a = k->roster[i], d = act[a], cell = ac[a];
+        if (cell == NOT_ON_GRID)
             continue;
         int64_t s = k->steps[d];
         int32_t v1 = g[cell + s], v2, v3;
-        if (v1 < CUBE_BASE)
+        /* Each candidate is enumerated once, from its west or north agent (action E or S).
+         * One test, so one branch, and one that is seldom taken. */
+        if ((((uint64_t)d - 1) > 1) | (v1 < CUBE_BASE))
             continue;
         v2 = g[cell + 2 * s]; /* v1 is a cube, on an inner cell: this is on the grid */
         if (v2 < CUBE_BASE)
@@ -474,13 +496,11 @@ static void move(Kernel *k, Py_ssize_t b, int64_t tick, const int64_t *act)
     int64_t *ac = k->agent_cell + b * A, *cc = k->cube_cell + b * k->C;
     keyed *order = k->order;
     uint64_t h = tick_key(k, b, IGRL_MOVE_ORDER, tick);
-    Py_ssize_t n = 0;
-    for (Py_ssize_t a = 0; a < A; a++) {
-        if (!k->present[a])
-            continue;
-        order[n].key = igrl_extend(h, (uint64_t)a);
-        order[n].id = a;
-        n++;
+    const Py_ssize_t n = k->n_present;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        int64_t a = k->roster[i];
+        order[i].key = igrl_extend(h, (uint64_t)a);
+        order[i].id = a;
     }
     sort_keyed(order, n);
     for (Py_ssize_t i = 0; i < n; i++) {
@@ -603,14 +623,21 @@ static PyObject *kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
     const int64_t *actions = va.buf;
     double *rewards = vr.buf;
     int64_t *fusions = vf.buf;
-    for (Py_ssize_t i = 0; i < B * A; i++)
-        if (k->present[i % A] && (uint64_t)actions[i] > 3) {
-            PyBuffer_Release(&va);
-            PyBuffer_Release(&vr);
-            PyBuffer_Release(&vf);
-            PyErr_SetString(PyExc_ValueError, "actions must be 0 (N), 1 (E), 2 (S) or 3 (W)");
-            return NULL;
-        }
+    int bad = 0;
+    for (Py_ssize_t b = 0; b < B; b++)
+        for (Py_ssize_t a = 0; a < A; a++)
+            bad |= k->present[a] & ((uint64_t)actions[b * A + a] > 3);
+    if (bad) {
+        PyBuffer_Release(&va);
+        PyBuffer_Release(&vr);
+        PyBuffer_Release(&vf);
+        PyErr_SetString(PyExc_ValueError, "actions must be 0 (N), 1 (E), 2 (S) or 3 (W)");
+        return NULL;
+    }
+    k->n_present = 0;
+    for (Py_ssize_t a = 0; a < A; a++)
+        if (k->present[a])
+            k->roster[k->n_present++] = a;
     for (Py_ssize_t b = 0; b < B; b++) {
         const int64_t *act = actions + b * A;
         double *rw = rewards + b * A;
@@ -717,6 +744,25 @@ PyDoc_STRVAR(perceive_doc, "perceive(out)\n--\n\n"
                            "Every agent's perception (spec section 3) into out, (6, B, A) int64: oa, cy, cb, "
                            "ny, nb and the raw index; ABSENT (-1) in all six for a slot not in the world.");
 
+/* The nearest of n positions to (x, y): its index (the lowest on ties; -1 when n = 0), and
+ * whether one of them is on the 8 cells around.  Branch-free, so that it runs at the speed
+ * of the arithmetic whatever the positions. */
+static inline Py_ssize_t nearest(const int64_t *xs, const int64_t *ys, Py_ssize_t n, int64_t x, int64_t y,
+                                 int64_t *near)
+{
+    int64_t best = INT64_MAX, around = 0;
+    Py_ssize_t which = -1;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        int64_t dx = xs[j] - x, dy = ys[j] - y, d2 = dx * dx + dy * dy;
+        int closer = d2 < best;
+        best = closer ? d2 : best;
+        which = closer ? j : which;
+        around |= d2 <= 2; /* an object is never on the agent's own cell */
+    }
+    *near = around;
+    return which;
+}
+
 static PyObject *kernel_perceive(Kernel *k, PyObject *arg)
 {
     const Py_ssize_t B = k->B, A = k->A, C = k->C, BA = B * A;
@@ -724,66 +770,69 @@ static PyObject *kernel_perceive(Kernel *k, PyObject *arg)
     if (get_int64s(arg, &vo, "out", N_FIELDS * BA, 1) < 0)
         return NULL;
     int64_t *out = vo.buf;
-    int64_t *ox = k->ox, *oy = k->oy, *ids = k->ids;
+    int64_t *ox = k->ox, *oy = k->oy, *ids = k->ids, *roster = k->roster;
+    /* The roster, once for the batch: present yellow agents, present blue agents, yellow
+     * cubes, blue cubes, absent agents; list g is roster[listed[g] .. listed[g + 1]). */
+    Py_ssize_t listed[6], n = 0;
+    for (int colour = 0; colour < 2; colour++) {
+        listed[colour] = n;
+        for (Py_ssize_t a = 0; a < A; a++)
+            if (k->present[a] && k->agent_colour[a] == colour)
+                roster[n++] = a;
+    }
+    for (int colour = 0; colour < 2; colour++) {
+        listed[2 + colour] = n;
+        for (Py_ssize_t c = 0; c < C; c++)
+            if (k->cube_colour[c] == colour)
+                roster[n++] = c;
+    }
+    listed[4] = n;
+    for (Py_ssize_t a = 0; a < A; a++)
+        if (!k->present[a])
+            roster[n++] = a;
+    listed[5] = n;
     for (Py_ssize_t b = 0; b < B; b++) {
         const int64_t *ac = k->agent_cell + b * A, *cc = k->cube_cell + b * C;
-        /* Positions (padded coordinates: only offsets matter) of the agents on the grid, by
-         * id, then of the cubes on the grid, yellow then blue, each by id. */
-        Py_ssize_t n_agents = 0, first[3];
-        for (Py_ssize_t a = 0; a < A; a++)
-            if (k->present[a] && ac[a] != NOT_ON_GRID) {
-                ox[n_agents] = ac[a] % k->pw;
-                oy[n_agents] = ac[a] / k->pw;
-                ids[n_agents] = a;
-                n_agents++;
-            }
-        Py_ssize_t n = n_agents;
-        for (int colour = 0; colour < 2; colour++) {
-            first[colour] = n;
-            for (Py_ssize_t c = 0; c < C; c++)
-                if (cc[c] != NOT_ON_GRID && k->cube_colour[c] == colour) {
-                    ox[n] = cc[c] % k->pw;
-                    oy[n] = cc[c] / k->pw;
-                    n++;
-                }
-        }
-        first[2] = n;
-        for (Py_ssize_t a = 0; a < A; a++)
-            for (int f = 0; f < N_FIELDS; f++)
-                out[f * BA + b * A + a] = ABSENT;
-        for (Py_ssize_t i = 0; i < n_agents; i++) {
-            const int64_t x = ox[i], y = oy[i], a = ids[i];
-            const int8_t colour = k->agent_colour[a];
-            int64_t best = INT64_MAX, oa = 0, sector[2] = {0, 0}, near[2] = {0, 0};
-            /* The nearest agent of the other colour; strict < keeps the lowest id on ties. */
-            for (Py_ssize_t j = 0; j < n_agents; j++) {
-                if (k->agent_colour[ids[j]] == colour)
+        /* Positions of the objects on the grid, in the roster's order; group g (yellow agents,
+         * blue agents, yellow cubes, blue cubes) is [first[g], first[g + 1]). */
+        Py_ssize_t first[5], m = 0;
+        for (int g = 0; g < 4; g++) {
+            first[g] = m;
+            const int64_t *cells = g < 2 ? ac : cc;
+            for (Py_ssize_t r = listed[g]; r < listed[g + 1]; r++) {
+                int64_t id = roster[r], cell = cells[id];
+                if (cell == NOT_ON_GRID) { /* a waiting cube, or an agent not placed yet */
+                    if (g < 2)
+                        for (int f = 0; f < N_FIELDS; f++)
+                            out[f * BA + b * A + id] = ABSENT;
                     continue;
-                int64_t dx = ox[j] - x, dy = oy[j] - y, d2 = dx * dx + dy * dy;
-                if (d2 < best) {
-                    best = d2;
-                    oa = direction4(dx, dy);
                 }
+                ox[m] = k->cell_x[cell];
+                oy[m] = k->cell_y[cell];
+                ids[m++] = id;
             }
-            for (int colour_c = 0; colour_c < 2; colour_c++) {
-                best = INT64_MAX;
-                for (Py_ssize_t j = first[colour_c]; j < first[colour_c + 1]; j++) {
-                    int64_t dx = ox[j] - x, dy = oy[j] - y, d2 = dx * dx + dy * dy;
-                    if (d2 < best) {
-                        best = d2;
-                        sector[colour_c] = sector8(dx, dy);
-                    }
-                    if (d2 <= 2) /* one of the 8 cells around (an object is never on the agent's) */
-                        near[colour_c] = 1;
-                }
+        }
+        first[4] = m;
+        for (Py_ssize_t r = listed[4]; r < listed[5]; r++)
+            for (int f = 0; f < N_FIELDS; f++)
+                out[f * BA + b * A + roster[r]] = ABSENT;
+        for (Py_ssize_t i = 0; i < first[2]; i++) {
+            const int64_t x = ox[i], y = oy[i];
+            const int other = i < first[1]; /* the group of the other colour's agents */
+            int64_t unused, field[5];
+            /* No object of a kind on the grid: direction N (0), not near. */
+            Py_ssize_t j = nearest(ox + first[other], oy + first[other], first[other + 1] - first[other], x, y,
+                                   &unused);
+            field[0] = j < 0 ? 0 : direction4(ox[first[other] + j] - x, oy[first[other] + j] - y);
+            for (int colour = 0; colour < 2; colour++) {
+                const Py_ssize_t g = first[2 + colour];
+                j = nearest(ox + g, oy + g, first[3 + colour] - g, x, y, &field[3 + colour]);
+                field[1 + colour] = j < 0 ? 0 : sector8(ox[g + j] - x, oy[g + j] - y);
             }
-            int64_t *o = out + b * A + a;
-            o[0] = oa;
-            o[BA] = sector[0];
-            o[2 * BA] = sector[1];
-            o[3 * BA] = near[0];
-            o[4 * BA] = near[1];
-            o[5 * BA] = (((oa * 8 + sector[0]) * 8 + sector[1]) * 2 + near[0]) * 2 + near[1];
+            int64_t *o = out + b * A + ids[i];
+            for (int f = 0; f < 5; f++)
+                o[f * BA] = field[f];
+            o[5 * BA] = (((field[0] * 8 + field[1]) * 8 + field[2]) * 2 + field[3]) * 2 + field[4];
         }
     }
     PyBuffer_Release(&vo);
@@ -801,7 +850,7 @@ static PyMethodDef kernel_methods[] = {
 };
 
 PyDoc_STRVAR(kernel_doc, "Kernel(width, height, grid, agent_cell, cube_cell, left_tick, left_rank, agent_colour, "
-                         "agent_present, cube_colour, inner, blank, seeds, needs_both_colours, fusion_reward, "
+                         "agent_present, cube_colour, inner, blank, cell_x, cell_y, seeds, needs_both_colours, fusion_reward, "
                          "respawn_delay)\n--\n\n"
                          "The rules over the batch whose state is in these arrays (held, never copied).");
 

@@ -29,7 +29,7 @@ must follow to reproduce a run, checked by the reference model in tests/):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -49,9 +49,10 @@ CUBE_BASE = _kernel.CUBE_BASE
 NOT_ON_GRID = _kernel.NOT_ON_GRID
 
 
-@dataclass(frozen=True)
-class TickResult:
-    """What one tick produced, per world: rewards per agent slot and fusions taken."""
+class TickResult(NamedTuple):
+    """What one tick produced, per world: rewards per agent slot and fusions taken.
+
+    (A named tuple: built in a fifth of a frozen dataclass's time, which shows at B = 1.)"""
 
     rewards: np.ndarray  # (B, A) float64
     fusions: np.ndarray  # (B,) int64
@@ -80,11 +81,11 @@ class CubeWorld:
         self.tick = 0
         self.pw = width + 2  # padded width
         n_cells = (width + 2) * (height + 2)
-        cell = np.arange(n_cells)
-        self.cell_x = cell % self.pw - 1
-        self.cell_y = cell // self.pw - 1
-        on_grid = (self.cell_x >= 0) & (self.cell_x < width) & (self.cell_y >= 0) & (self.cell_y < height)
-        self._inner = (self.cell_x >= 1) & (self.cell_x < width - 1) & (self.cell_y >= 1) & (self.cell_y < height - 1)
+        cell = np.arange(n_cells, dtype=np.int64)
+        self._cell_x = x = cell % self.pw - 1
+        self._cell_y = y = cell // self.pw - 1
+        on_grid = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+        self._inner = (x >= 1) & (x < width - 1) & (y >= 1) & (y < height - 1)
         self._blank = np.where(on_grid, EMPTY, WALL).astype(np.int32)
         self._grid = np.repeat(self._blank[None, :], self.batch, axis=0)
         self._agent_colour = np.asarray(agent_colours, dtype=np.int8).reshape(-1).copy()
@@ -103,7 +104,7 @@ class CubeWorld:
         self.kernel = _kernel.Kernel(
             self.width, self.height, self._grid, self._agent_cell, self._cube_cell,
             self._cube_left_tick, self._cube_left_rank, self._agent_colour, self._agent_present,
-            self._cube_colour, self._inner, self._blank, self._seeds,
+            self._cube_colour, self._inner, self._blank, self._cell_x, self._cell_y, self._seeds,
             self._rules.fusion_needs_both_agent_colours, float(self._rules.fusion_reward),
             int(self._rules.respawn_delay),
         )
@@ -113,6 +114,8 @@ class CubeWorld:
     # The arrays the kernel holds, read-only as attributes (their contents are not).
     rules = property(lambda self: self._rules)
     seeds = property(lambda self: self._seeds)
+    cell_x = property(lambda self: self._cell_x, doc="(cells,) int64: x of each padded cell (-1 or W on the ring)")
+    cell_y = property(lambda self: self._cell_y, doc="(cells,) int64: y of each padded cell (-1 or H on the ring)")
     inner = property(lambda self: self._inner, doc="(cells,) bool: the padded cells that are inner cells")
     grid = property(lambda self: self._grid, doc="(B, cells) int32: EMPTY, WALL, agent id or CUBE_BASE + cube id")
     agent_colour = property(lambda self: self._agent_colour)
