@@ -1,16 +1,24 @@
-"""Agent-steps per second with learning: the batched in-process path against a per-world loop.
+"""The engine against a per-world loop: the world service's tick at B = 1, and agent-steps per
+second with learning at every batch size.
 
-    python bench/bench_engine.py [--seconds S] [--rounds R] [--params FILE]
+    python bench/bench_engine.py [--seconds S] [--rounds R] [--params FILE] [--json]
 
-Each configuration runs OLPOMDP learners on random-placement worlds (tries of 100 ticks),
-batched, and the baseline, the tests' scalar reference model with one learner per world
-stepped in a plain Python loop, over the same worlds and policies: R rounds of S seconds
-each, alternating the two.  The best and the median round of each are reported: these
-machines are shared and noisy (rounds differ by up to a third), and other tenants only
-ever slow a round down.
-Policies start from tables learned in the 2-agent 2-cube curriculum (trained first, or
-read from --params), so that fusions, respawns and reward updates happen at the rate of
-a real run.  Both paths run in this process, on one core.
+Two measures, each beside its baseline measured in the same run, R rounds of S seconds
+each, alternating the two paths.  The best and the median round of each are reported:
+these machines are shared and noisy (rounds differ by up to a third), and other tenants
+only ever slow a round down.  Everything runs in this process, on one core.
+
+1. The world service's whole work per tick at B = 1: perceive (every agent's raw
+   perception) + step, in microseconds, beside the same work done by the tests' scalar
+   reference model.  Both are driven by OLPOMDP learners (so the states are those of a real
+   run), and only the perceive and step calls are timed; the learner's time per tick on the
+   same path is shown beside it.
+2. Agent-steps per second with learning: OLPOMDP learners on random-placement worlds (tries
+   of 100 ticks), batched, and the baseline, the reference model with one learner per world
+   stepped in a plain Python loop, over the same worlds and policies.
+
+Policies start from tables learned in the 2-agent 2-cube curriculum (trained first, or read
+from --params), so that fusions, respawns and reward updates happen at the rate of a real run.
 """
 
 from __future__ import annotations
@@ -38,12 +46,17 @@ from orchestrator.curriculum import load_curriculum  # noqa: E402
 from orchestrator.experiments import DEFAULT_ALPHA, DEFAULT_BETA, Population, train  # noqa: E402
 from orchestrator.inprocess import BatchedRun, learner_seeds  # noqa: E402
 from tests.reference_model import RefWorld  # noqa: E402
-from world_service.perception import raw_index  # noqa: E402
+from world_service.perception import perceive, raw_index  # noqa: E402
 
+SERVICE_CONFIGS = [  # width, height, agents, cubes: one world, as the world service runs it
+    (8, 8, 2, 2),
+    (10, 10, 20, 10),
+]
 CONFIGS = [  # width, height, agents, cubes, batch
     (8, 8, 2, 2, 1),
     (8, 8, 2, 2, 64),
     (8, 8, 2, 2, 1024),
+    (10, 10, 20, 10, 1),
     (10, 10, 20, 10, 256),
 ]
 TRY_TICKS = 100
@@ -54,11 +67,49 @@ def learner_for(tables: PolicyTables, world) -> Olpomdp:
     return Olpomdp(theta, *learner_seeds(world.seeds, world.n_agents), DEFAULT_ALPHA, DEFAULT_BETA)
 
 
+def service_tick(population: Population, tables: PolicyTables, seconds: float, reference: bool) -> tuple[float, float]:
+    """Microseconds per tick spent in perceive + step, and in everything else (the learner),
+    with one world at a time learning: the engine at B = 1, or the reference model."""
+    engine = other = 0.0
+    ticks = b = 0
+    clock = time.perf_counter
+    start = clock()
+    while clock() - start < seconds:
+        world = replace(population, batch=1, seed=population.seed + b).world()
+        world.place_randomly()
+        ref = RefWorld.from_map(world.snapshot(0), int(world.seeds[0])) if reference else None
+        learner = learner_for(tables, world)
+        learner.begin_try(0)
+        for tick in range(TRY_TICKS):
+            t0 = clock()
+            if ref is None:
+                raw = perceive(world).raw[0]
+            else:
+                raw = np.array([raw_index(**ref.perceive(i)) for i in sorted(ref.agents)])
+            t1 = clock()
+            reduced, turns = reduce(raw)
+            actions = world_action(learner.act(reduced, tick), turns)
+            t2 = clock()
+            if ref is None:
+                rewards = world.step(actions).rewards[0]
+            else:
+                given = ref.step(dict(enumerate(actions.tolist())))
+                rewards = np.array([given[i] for i in range(len(actions))])
+            t3 = clock()
+            learner.observe(rewards)
+            t4 = clock()
+            engine += (t1 - t0) + (t3 - t2)
+            other += (t2 - t1) + (t4 - t3)
+            ticks += 1
+        b += 1
+    return 1e6 * engine / ticks, 1e6 * other / ticks
+
+
 def batched_rate(population: Population, tables: PolicyTables, seconds: float) -> tuple[float, float]:
     """Agent-steps per second and fusions per 1000 ticks of the batched runner."""
     world = population.world()
     run = BatchedRun(world, learner_for(tables, world))
-    run.run_try(5)  # warm-up: lookup tables, first allocations
+    run.run_try(5)  # warm-up: first allocations
     ticks = fusions = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -91,19 +142,38 @@ def loop_rate(population: Population, tables: PolicyTables, seconds: float) -> f
     return steps / (time.perf_counter() - start)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per round, path and configuration")
-    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds of each path")
-    parser.add_argument("--params", help="2a2c tables to start from (default: train them first)")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
-    if args.params:
-        tables = load(args.params)
-    else:
-        print("training 2a2c tables through the paper curriculum (16 worlds)...", file=sys.stderr)
-        tables = train(load_curriculum("paper"), batch=16, seed=12345, progress=False).tables
+def measure_service(tables: PolicyTables, args: argparse.Namespace) -> list[dict]:
     if not args.json:
+        print("World service, B = 1: perceive + step, microseconds per tick (lower is better)")
+        print(f"{'':18}{'engine':>16}{'reference loop':>22}{'speed-up':>10}{'learner, us/tick':>20}")
+        print(f"{'':18}{'best':>8}{'median':>8}{'best':>11}{'median':>11}{'median':>10}{'engine path':>20}")
+    rows = []
+    for width, height, agents, cubes in SERVICE_CONFIGS:
+        population = Population(width, height, agents, cubes, 1, seed=1)
+        engine, loop, learner = [], [], []
+        for _ in range(args.rounds):
+            spent, other = service_tick(population, tables, args.seconds, reference=False)
+            engine.append(spent)
+            learner.append(other)
+            loop.append(service_tick(population, tables, args.seconds, reference=True)[0])
+        row = {
+            "world": f"{width}x{height}", "agents": agents, "cubes": cubes,
+            "engine_us_best": round(min(engine), 1), "engine_us_median": round(statistics.median(engine), 1),
+            "loop_us_best": round(min(loop), 1), "loop_us_median": round(statistics.median(loop), 1),
+            "learner_us_median": round(statistics.median(learner), 1),
+        }
+        row["speedup_median"] = round(row["loop_us_median"] / row["engine_us_median"], 1)
+        rows.append(row)
+        if not args.json:
+            print(f"{row['world']:>6} {agents:>3}a {cubes:>3}c   {row['engine_us_best']:>8}{row['engine_us_median']:>8}"
+                  f"{row['loop_us_best']:>11}{row['loop_us_median']:>11}{row['speedup_median']:>9}x"
+                  f"{row['learner_us_median']:>20}", flush=True)
+    return rows
+
+
+def measure_throughput(tables: PolicyTables, args: argparse.Namespace) -> list[dict]:
+    if not args.json:
+        print("\nWith learning: agent-steps per second (higher is better)")
         print(f"{'':24}{'batched agent-steps/s':>26}{'per-world loop':>22}{'speed-up':>10}")
         print(f"{'':24}{'best':>13}{'median':>13}{'best':>11}{'median':>11}{'median':>10}")
     rows = []
@@ -126,8 +196,24 @@ def main() -> None:
             print(f"{row['world']:>6} {agents:>3}a {cubes:>3}c B={batch:<7}{row['batched_best']:>13,}"
                   f"{row['batched_median']:>13,}{row['loop_best']:>11,}{row['loop_median']:>11,}"
                   f"{row['speedup_median']:>9}x   ({efficiency:.1f} fusions/1000 ticks)", flush=True)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per round, path and configuration")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds of each path")
+    parser.add_argument("--params", help="2a2c tables to start from (default: train them first)")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    if args.params:
+        tables = load(args.params)
+    else:
+        print("training 2a2c tables through the paper curriculum (16 worlds)...", file=sys.stderr)
+        tables = train(load_curriculum("paper"), batch=16, seed=12345, progress=False).tables
+    result = {"service": measure_service(tables, args), "throughput": measure_throughput(tables, args)}
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":
