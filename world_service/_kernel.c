@@ -33,44 +33,102 @@
 #define CUBE_BASE (1 << 20)
 #define NOT_ON_GRID (-1)
 #define ABSENT (-1)
-#define N_FIELDS 6 /* oa, cy, cb, ny, nb, raw */
-#define SMALL_RANK 8  /* lists this short are sorted by ranks, without a branch */
-#define SMALL_SORT 32 /* and up to this long by insertion; longer ones by qsort */
+#define SMALL_SORT 32 /* lists up to this long are sorted by ranks, without a branch */
 
 /* ------------------------------------------------------------------ directions */
 
-/* cond ? a : b, without a branch: the directions below depend on data that no branch
- * predictor can guess, and a mispredicted branch costs more than the whole function. */
-static inline int64_t pick(int64_t cond, int64_t a, int64_t b)
+/* dir(oa): the dominant axis; an exact diagonal turns clockwise-first (NE->N, SE->E...). */
+static int64_t direction4_rule(int64_t dx, int64_t dy)
 {
-    return b ^ ((a ^ b) & -cond);
+    int64_t ax = dx < 0 ? -dx : dx, ay = dy < 0 ? -dy : dy;
+    if (ax > ay)
+        return dx > 0 ? 1 : 3;
+    if (ay > ax)
+        return dy > 0 ? 2 : 0;
+    if (dx == 0)
+        return 0;
+    if (dx > 0)
+        return dy < 0 ? 0 : 1;
+    return dy > 0 ? 2 : 3;
 }
 
-/* dir(oa): the dominant axis; an exact diagonal turns clockwise-first (NE->N, SE->E...). */
+/* Whether an offset is within 22.5 deg of an axis: min(|dx|, |dy|) < tan(22.5 deg) max(|dx|,
+ * |dy|), tan(22.5 deg) = sqrt(2) - 1, that is (min + max)^2 < 2 max^2.  Equality would need
+ * sqrt(2) rational, so no whole offset lies on a sector boundary and the test is exact. */
+static inline int near_axis(int64_t ax, int64_t ay)
+{
+    int64_t lo = ax < ay ? ax : ay, hi = ax < ay ? ay : ax;
+    return (lo + hi) * (lo + hi) < 2 * hi * hi;
+}
+
+/* dir(cy), dir(cb): round(atan2(dx, -dy) / 45 deg) mod 8, in integers. */
+static int64_t sector8_rule(int64_t dx, int64_t dy)
+{
+    int64_t ax = dx < 0 ? -dx : dx, ay = dy < 0 ? -dy : dy;
+    if (ax == 0 && ay == 0)
+        return 0;
+    if (near_axis(ax, ay)) {
+        if (ay > ax)
+            return dy < 0 ? 0 : 4;
+        return dx > 0 ? 2 : 6;
+    }
+    if (dx > 0)
+        return dy < 0 ? 1 : 3;
+    return dy > 0 ? 5 : 7;
+}
+
+/* The rules above read a few facts of the offset: the signs of dx and dy, which of |dx| and
+ * |dy| is larger, whether the offset is near an axis.  The kernel computes those facts
+ * without a branch (the offsets are data no branch predictor can guess, and a mispredicted
+ * branch costs more than the whole rule) and looks the answer up in a table of 64 that the
+ * rules themselves fill at import, from every offset in [-4, 4]^2 (which shows every
+ * combination of facts), checking that the facts determine the answer. */
+static int8_t DIRECTION4[64], SECTOR8[64];
+
+static inline unsigned signs(int64_t dx, int64_t dy)
+{
+    return (unsigned)((dx > 0) | (dx < 0) << 1 | (dy > 0) << 2 | (dy < 0) << 3);
+}
+
+static inline unsigned direction4_facts(int64_t dx, int64_t dy)
+{
+    int64_t ax = dx < 0 ? -dx : dx, ay = dy < 0 ? -dy : dy;
+    return signs(dx, dy) << 2 | (unsigned)(ax > ay) | (unsigned)(ay > ax) << 1;
+}
+
+static inline unsigned sector8_facts(int64_t dx, int64_t dy)
+{
+    int64_t ax = dx < 0 ? -dx : dx, ay = dy < 0 ? -dy : dy;
+    return signs(dx, dy) << 2 | (unsigned)near_axis(ax, ay) | (unsigned)(ay > ax) << 1;
+}
+
 static inline int64_t direction4(int64_t dx, int64_t dy)
 {
-    int64_t ax = pick(dx < 0, -dx, dx), ay = pick(dy < 0, -dy, dy);
-    int64_t east = dx > 0, south = dy > 0;
-    int64_t horizontal = 3 - 2 * east;                   /* E or W */
-    int64_t vertical = 2 * south;                        /* S or N */
-    int64_t diagonal = pick(east, south, 3 - south);     /* NE->N, SE->E; SW->S, NW->W */
-    diagonal = pick(dx == 0, 0, diagonal);               /* (0, 0): N */
-    return pick(ax > ay, horizontal, pick(ay > ax, vertical, diagonal));
+    return DIRECTION4[direction4_facts(dx, dy)];
 }
 
-/* dir(cy), dir(cb): round(atan2(dx, -dy) / 45 deg) mod 8, in integers.  The offset is within
- * 22.5 deg of an axis when min(|dx|, |dy|) < tan(22.5 deg) max(|dx|, |dy|), tan(22.5 deg) =
- * sqrt(2) - 1, that is (min + max)^2 < 2 max^2; equality needs sqrt(2) rational, so no whole
- * offset but (0, 0) lies on a boundary, and the test is exact. */
 static inline int64_t sector8(int64_t dx, int64_t dy)
 {
-    int64_t ax = pick(dx < 0, -dx, dx), ay = pick(dy < 0, -dy, dy);
-    int64_t lo = pick(ax < ay, ax, ay), hi = pick(ax < ay, ay, ax);
-    int64_t east = dx > 0, south = dy > 0;
-    int64_t axis = pick(ay > ax, 4 * south, 6 - 4 * east);    /* N or S; E or W */
-    int64_t diagonal = pick(east, 1 + 2 * south, 7 - 2 * south); /* NE or SE; NW or SW */
-    int64_t sector = pick((lo + hi) * (lo + hi) < 2 * hi * hi, axis, diagonal);
-    return pick(hi == 0, 0, sector);
+    return SECTOR8[sector8_facts(dx, dy)];
+}
+
+static int fill_direction_tables(void)
+{
+    memset(DIRECTION4, -1, sizeof DIRECTION4);
+    memset(SECTOR8, -1, sizeof SECTOR8);
+    for (int64_t dx = -4; dx <= 4; dx++)
+        for (int64_t dy = -4; dy <= 4; dy++) {
+            int8_t *d = &DIRECTION4[direction4_facts(dx, dy)], *s = &SECTOR8[sector8_facts(dx, dy)];
+            int8_t dv = (int8_t)direction4_rule(dx, dy), sv = (int8_t)sector8_rule(dx, dy);
+            if ((*d != -1 && *d != dv) || (*s != -1 && *s != sv)) {
+                PyErr_Format(PyExc_ImportError, "direction tables: the facts of (%lld, %lld) do not decide", (long long)dx,
+                             (long long)dy);
+                return -1;
+            }
+            *d = dv;
+            *s = sv;
+        }
+    return 0;
 }
 
 /* ------------------------------------------------------------------ sorting */
@@ -90,31 +148,27 @@ static int keyed_cmp(const void *pa, const void *pb)
 
 /* By increasing key, ties by increasing id (ids are distinct): numpy's stable argsort of
  * the keys of ids listed in increasing order.  The keys are random, so every branch of an
- * insertion sort is a coin toss: the shortest lists are ranked without a branch instead. */
+ * insertion sort is a coin toss: short lists are ranked without a branch instead. */
 static void sort_keyed(keyed *v, Py_ssize_t n)
 {
-    if (n <= SMALL_RANK) {
-        keyed sorted[SMALL_RANK];
-        for (Py_ssize_t i = 0; i < n; i++) {
-            Py_ssize_t rank = 0;
-            for (Py_ssize_t j = 0; j < n; j++)
-                rank += (v[j].key < v[i].key) | ((v[j].key == v[i].key) & (v[j].id < v[i].id));
-            sorted[rank] = v[i];
-        }
-        memcpy(v, sorted, (size_t)n * sizeof *v);
-    } else if (n <= SMALL_SORT) {
-        for (Py_ssize_t i = 1; i < n; i++) {
-            keyed x = v[i];
-            Py_ssize_t j = i;
-            while (j > 0 && keyed_cmp(&v[j - 1], &x) > 0) {
-                v[j] = v[j - 1];
-                j--;
-            }
-            v[j] = x;
-        }
-    } else {
+    if (n > SMALL_SORT) {
         qsort(v, (size_t)n, sizeof *v, keyed_cmp);
+        return;
     }
+    /* The ids come in increasing order (move order: agent ids; fusions: candidates in the
+     * order found; respawn: cube ids), so an item's rank is the number of items before it
+     * with a key <= its own plus the number after it with a smaller key. */
+    keyed sorted[SMALL_SORT];
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const uint64_t key = v[i].key;
+        Py_ssize_t rank = 0;
+        for (Py_ssize_t j = 0; j < i; j++)
+            rank += v[j].key <= key;
+        for (Py_ssize_t j = i + 1; j < n; j++)
+            rank += v[j].key < key;
+        sorted[rank] = v[i];
+    }
+    memcpy(v, sorted, (size_t)n * sizeof *v);
 }
 
 static int i64_cmp(const void *pa, const void *pb)
@@ -741,14 +795,27 @@ static PyObject *kernel_random_cells(Kernel *k, PyObject *const *args, Py_ssize_
 /* ------------------------------------------------------------------ perception */
 
 PyDoc_STRVAR(perceive_doc, "perceive(out)\n--\n\n"
-                           "Every agent's perception (spec section 3) into out, (6, B, A) int64: oa, cy, cb, "
-                           "ny, nb and the raw index; ABSENT (-1) in all six for a slot not in the world.");
+                           "Every agent's perception (spec section 3) as its raw index, into out (B, A) int64; "
+                           "ABSENT (-1) for a slot not in the world.");
 
-/* The nearest of n positions to (x, y): its index (the lowest on ties; -1 when n = 0), and
- * whether one of them is on the 8 cells around.  Branch-free, so that it runs at the speed
- * of the arithmetic whatever the positions. */
-static inline Py_ssize_t nearest(const int64_t *xs, const int64_t *ys, Py_ssize_t n, int64_t x, int64_t y,
-                                 int64_t *near)
+/* The nearest of n positions to (x, y): its index, the lowest on ties, or -1 when n = 0.
+ * Branch-free, so that it runs at the speed of the arithmetic whatever the positions. */
+static inline Py_ssize_t nearest(const int64_t *xs, const int64_t *ys, Py_ssize_t n, int64_t x, int64_t y)
+{
+    int64_t best = INT64_MAX;
+    Py_ssize_t which = -1;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        int64_t dx = xs[j] - x, dy = ys[j] - y, d2 = dx * dx + dy * dy;
+        int closer = d2 < best;
+        best = closer ? d2 : best;
+        which = closer ? j : which;
+    }
+    return which;
+}
+
+/* The same, and whether one of the positions is on the 8 cells around (x, y). */
+static inline Py_ssize_t nearest_and_near(const int64_t *xs, const int64_t *ys, Py_ssize_t n, int64_t x, int64_t y,
+                                          int64_t *near)
 {
     int64_t best = INT64_MAX, around = 0;
     Py_ssize_t which = -1;
@@ -765,9 +832,9 @@ static inline Py_ssize_t nearest(const int64_t *xs, const int64_t *ys, Py_ssize_
 
 static PyObject *kernel_perceive(Kernel *k, PyObject *arg)
 {
-    const Py_ssize_t B = k->B, A = k->A, C = k->C, BA = B * A;
+    const Py_ssize_t B = k->B, A = k->A, C = k->C;
     Py_buffer vo;
-    if (get_int64s(arg, &vo, "out", N_FIELDS * BA, 1) < 0)
+    if (get_int64s(arg, &vo, "out", B * A, 1) < 0)
         return NULL;
     int64_t *out = vo.buf;
     int64_t *ox = k->ox, *oy = k->oy, *ids = k->ids, *roster = k->roster;
@@ -803,8 +870,7 @@ static PyObject *kernel_perceive(Kernel *k, PyObject *arg)
                 int64_t id = roster[r], cell = cells[id];
                 if (cell == NOT_ON_GRID) { /* a waiting cube, or an agent not placed yet */
                     if (g < 2)
-                        for (int f = 0; f < N_FIELDS; f++)
-                            out[f * BA + b * A + id] = ABSENT;
+                        out[b * A + id] = ABSENT;
                     continue;
                 }
                 ox[m] = k->cell_x[cell];
@@ -814,25 +880,21 @@ static PyObject *kernel_perceive(Kernel *k, PyObject *arg)
         }
         first[4] = m;
         for (Py_ssize_t r = listed[4]; r < listed[5]; r++)
-            for (int f = 0; f < N_FIELDS; f++)
-                out[f * BA + b * A + roster[r]] = ABSENT;
+            out[b * A + roster[r]] = ABSENT;
         for (Py_ssize_t i = 0; i < first[2]; i++) {
             const int64_t x = ox[i], y = oy[i];
             const int other = i < first[1]; /* the group of the other colour's agents */
-            int64_t unused, field[5];
+            int64_t oa, sector[2], near[2];
             /* No object of a kind on the grid: direction N (0), not near. */
-            Py_ssize_t j = nearest(ox + first[other], oy + first[other], first[other + 1] - first[other], x, y,
-                                   &unused);
-            field[0] = j < 0 ? 0 : direction4(ox[first[other] + j] - x, oy[first[other] + j] - y);
+            const Py_ssize_t o = first[other], j = nearest(ox + o, oy + o, first[other + 1] - o, x, y);
+            oa = j < 0 ? 0 : direction4(ox[o + j] - x, oy[o + j] - y);
             for (int colour = 0; colour < 2; colour++) {
                 const Py_ssize_t g = first[2 + colour];
-                j = nearest(ox + g, oy + g, first[3 + colour] - g, x, y, &field[3 + colour]);
-                field[1 + colour] = j < 0 ? 0 : sector8(ox[g + j] - x, oy[g + j] - y);
+                const Py_ssize_t c = nearest_and_near(ox + g, oy + g, first[3 + colour] - g, x, y, &near[colour]);
+                sector[colour] = c < 0 ? 0 : sector8(ox[g + c] - x, oy[g + c] - y);
             }
-            int64_t *o = out + b * A + ids[i];
-            for (int f = 0; f < 5; f++)
-                o[f * BA] = field[f];
-            o[5 * BA] = (((field[0] * 8 + field[1]) * 8 + field[2]) * 2 + field[3]) * 2 + field[4];
+            /* The raw index of protocol/observations.py. */
+            out[b * A + ids[i]] = (((oa * 8 + sector[0]) * 8 + sector[1]) * 2 + near[0]) * 2 + near[1];
         }
     }
     PyBuffer_Release(&vo);
@@ -925,7 +987,7 @@ static struct PyModuleDef kernel_module = {
 
 PyMODINIT_FUNC PyInit__kernel(void)
 {
-    if (PyType_Ready(&KernelType) < 0)
+    if (fill_direction_tables() < 0 || PyType_Ready(&KernelType) < 0)
         return NULL;
     PyObject *m = PyModule_Create(&kernel_module);
     if (!m)
@@ -935,7 +997,7 @@ PyMODINIT_FUNC PyInit__kernel(void)
         PyModule_AddIntConstant(m, "EMPTY", EMPTY) < 0 || PyModule_AddIntConstant(m, "WALL", WALL) < 0 ||
         PyModule_AddIntConstant(m, "CUBE_BASE", CUBE_BASE) < 0 ||
         PyModule_AddIntConstant(m, "NOT_ON_GRID", NOT_ON_GRID) < 0 ||
-        PyModule_AddIntConstant(m, "ABSENT", ABSENT) < 0 || PyModule_AddIntConstant(m, "N_FIELDS", N_FIELDS) < 0 ||
+        PyModule_AddIntConstant(m, "ABSENT", ABSENT) < 0 ||
         PyModule_AddIntConstant(m, "MOVE_ORDER", IGRL_MOVE_ORDER) < 0 ||
         PyModule_AddIntConstant(m, "FUSION_ORDER", IGRL_FUSION_ORDER) < 0 ||
         PyModule_AddIntConstant(m, "RESPAWN", IGRL_RESPAWN) < 0 ||

@@ -108,8 +108,7 @@ class CubeWorld:
             self._rules.fusion_needs_both_agent_colours, float(self._rules.fusion_reward),
             int(self._rules.respawn_delay),
         )
-        self._shape = (self.batch, self.n_agents)
-        self._perception_shape = (_kernel.N_FIELDS, self.batch, self.n_agents)
+        self.shape = (self.batch, self.n_agents)  # of actions, rewards, perceptions
 
     # The arrays the kernel holds, read-only as attributes (their contents are not).
     rules = property(lambda self: self._rules)
@@ -233,7 +232,7 @@ class CubeWorld:
         actions = np.ascontiguousarray(actions, dtype=np.int64)
         if actions.size != self.batch * self.n_agents:
             raise ValueError(f"expected {self.batch} x {self.n_agents} actions, got shape {actions.shape}")
-        rewards = np.empty(self._shape)
+        rewards = np.empty(self.shape)
         fusions = np.empty(self.batch, dtype=np.int64)
         self.kernel.step(self.tick, actions, rewards, fusions)
         self.tick += 1

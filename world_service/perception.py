@@ -3,16 +3,16 @@
 The perception is computed by the compiled kernel (`world_service/_kernel.c`), in one call
 for the whole batch, straight from the positions: for each agent, the nearest agent of the
 other colour and the nearest cube of each colour by squared distance (ties to the lowest
-id), and their directions in integer arithmetic, so that no table is built and any grid
-size costs the same.  `direction4` and `sector8` below are the documented definitions the
-kernel reproduces exactly (tested for every offset of a 60 x 60 grid and beyond).
+id), and their directions in integer arithmetic, so that no offset table is built and any
+grid size costs the same.  `direction4` and `sector8` below are the documented definitions
+the kernel reproduces exactly (tested for every offset of a 60 x 60 grid and beyond).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from protocol.observations import N_RAW_OBSERVATIONS, raw_index
+from protocol.observations import N_RAW_OBSERVATIONS, parts, raw_index
 
 from .engine import CubeWorld, _kernel
 
@@ -37,22 +37,25 @@ def sector8(dx: int, dy: int) -> int:
 
 
 class Perception:
-    """The five perceptions of every agent slot and their raw index, (B, A) int64 arrays;
-    ABSENT in all of them where no agent is.
+    """The perceptions of every agent slot, (B, A) int64 arrays; ABSENT in all of them where
+    no agent is.
 
-    They are views of one (6, B, A) array, `fields`, that the kernel fills in one call."""
+    The kernel computes the raw index only (one number per agent: all that crosses to a
+    learner); the five parts are decoded from it on demand (`protocol.observations.parts`)."""
 
-    __slots__ = ("fields",)
+    __slots__ = ("raw",)
 
-    def __init__(self, fields: np.ndarray) -> None:
-        self.fields = fields
+    def __init__(self, raw: np.ndarray) -> None:
+        self.raw = raw  # the raw index, 0..1023 (protocol.observations)
 
-    oa = property(lambda self: self.fields[0], doc="dir(oa), 0..3")
-    cy = property(lambda self: self.fields[1], doc="dir(cy), 0..7")
-    cb = property(lambda self: self.fields[2], doc="dir(cb), 0..7")
-    ny = property(lambda self: self.fields[3], doc="near(cy), 0 or 1")
-    nb = property(lambda self: self.fields[4], doc="near(cb), 0 or 1")
-    raw = property(lambda self: self.fields[5], doc="the raw index, 0..1023 (protocol.observations)")
+    def _part(self, i: int) -> np.ndarray:
+        return np.where(self.raw == ABSENT, ABSENT, parts(self.raw)[i])
+
+    oa = property(lambda self: self._part(0), doc="dir(oa), 0..3")
+    cy = property(lambda self: self._part(1), doc="dir(cy), 0..7")
+    cb = property(lambda self: self._part(2), doc="dir(cb), 0..7")
+    ny = property(lambda self: self._part(3), doc="near(cy), 0 or 1")
+    nb = property(lambda self: self._part(4), doc="near(cb), 0 or 1")
 
     def __repr__(self) -> str:
         return f"Perception(raw={self.raw.tolist()})"
@@ -60,6 +63,6 @@ class Perception:
 
 def perceive(world: CubeWorld) -> Perception:
     """Every agent's perception of the current state."""
-    fields = np.empty(world._perception_shape, dtype=np.int64)
-    world.kernel.perceive(fields)
-    return Perception(fields)
+    raw = np.empty(world.shape, dtype=np.int64)
+    world.kernel.perceive(raw)
+    return Perception(raw)
