@@ -4,9 +4,10 @@ second with learning at every batch size.
     python bench/bench_engine.py [--seconds S] [--rounds R] [--params FILE] [--json]
 
 Two measures, each beside its baseline measured in the same run, R rounds of S seconds
-each, alternating the two paths.  The best and the median round of each are reported:
-these machines are shared and noisy (rounds differ by up to a third), and other tenants
-only ever slow a round down.  Everything runs in this process, on one core.
+each, alternating the two paths.  The best and the median round of each are reported, and
+the speed-ups of both: these machines are shared and noisy (rounds differ by up to a third,
+runs by more), and other tenants only ever slow a round down, so the best rounds are the
+closest to the machine alone.  Everything runs in this process, on one core.
 
 1. The world service's whole work per tick at B = 1: perceive (every agent's raw
    perception) + step, in microseconds, beside the same work done by the tests' scalar
@@ -145,8 +146,8 @@ def loop_rate(population: Population, tables: PolicyTables, seconds: float) -> f
 def measure_service(tables: PolicyTables, args: argparse.Namespace) -> list[dict]:
     if not args.json:
         print("World service, B = 1: perceive + step, microseconds per tick (lower is better)")
-        print(f"{'':18}{'engine':>16}{'reference loop':>22}{'speed-up':>10}{'learner, us/tick':>20}")
-        print(f"{'':18}{'best':>8}{'median':>8}{'best':>11}{'median':>11}{'median':>10}{'engine path':>20}")
+        print(f"{'':18}{'engine':>16}{'reference loop':>22}{'speed-up':>16}{'learner, us/tick':>20}")
+        print(f"{'':18}{'best':>8}{'median':>8}{'best':>11}{'median':>11}{'best':>8}{'median':>8}{'engine path':>20}")
     rows = []
     for width, height, agents, cubes in SERVICE_CONFIGS:
         population = Population(width, height, agents, cubes, 1, seed=1)
@@ -162,20 +163,21 @@ def measure_service(tables: PolicyTables, args: argparse.Namespace) -> list[dict
             "loop_us_best": round(min(loop), 1), "loop_us_median": round(statistics.median(loop), 1),
             "learner_us_median": round(statistics.median(learner), 1),
         }
+        row["speedup_best"] = round(row["loop_us_best"] / row["engine_us_best"], 1)
         row["speedup_median"] = round(row["loop_us_median"] / row["engine_us_median"], 1)
         rows.append(row)
         if not args.json:
             print(f"{row['world']:>6} {agents:>3}a {cubes:>3}c   {row['engine_us_best']:>8}{row['engine_us_median']:>8}"
-                  f"{row['loop_us_best']:>11}{row['loop_us_median']:>11}{row['speedup_median']:>9}x"
-                  f"{row['learner_us_median']:>20}", flush=True)
+                  f"{row['loop_us_best']:>11}{row['loop_us_median']:>11}{row['speedup_best']:>7}x"
+                  f"{row['speedup_median']:>7}x{row['learner_us_median']:>20}", flush=True)
     return rows
 
 
 def measure_throughput(tables: PolicyTables, args: argparse.Namespace) -> list[dict]:
     if not args.json:
         print("\nWith learning: agent-steps per second (higher is better)")
-        print(f"{'':24}{'batched agent-steps/s':>26}{'per-world loop':>22}{'speed-up':>10}")
-        print(f"{'':24}{'best':>13}{'median':>13}{'best':>11}{'median':>11}{'median':>10}")
+        print(f"{'':24}{'batched agent-steps/s':>26}{'per-world loop':>22}{'speed-up':>16}")
+        print(f"{'':24}{'best':>13}{'median':>13}{'best':>11}{'median':>11}{'best':>8}{'median':>8}")
     rows = []
     for width, height, agents, cubes, batch in CONFIGS:
         population = Population(width, height, agents, cubes, batch, seed=1)
@@ -190,12 +192,14 @@ def measure_throughput(tables: PolicyTables, args: argparse.Namespace) -> list[d
             "loop_best": round(max(baselines)), "loop_median": round(statistics.median(baselines)),
             "fusions_per_1000_ticks": round(efficiency, 1),
         }
+        row["speedup_best"] = round(row["batched_best"] / row["loop_best"], 1)
         row["speedup_median"] = round(row["batched_median"] / row["loop_median"], 1)
         rows.append(row)
         if not args.json:
             print(f"{row['world']:>6} {agents:>3}a {cubes:>3}c B={batch:<7}{row['batched_best']:>13,}"
                   f"{row['batched_median']:>13,}{row['loop_best']:>11,}{row['loop_median']:>11,}"
-                  f"{row['speedup_median']:>9}x   ({efficiency:.1f} fusions/1000 ticks)", flush=True)
+                  f"{row['speedup_best']:>7}x{row['speedup_median']:>7}x   ({efficiency:.1f} fusions/1000 ticks)",
+                  flush=True)
     return rows
 
 

@@ -14,7 +14,7 @@
  *   cube_cell[b, c]   int64  padded cell of cube c, or NOT_ON_GRID while it waits
  *   left_tick[b, c], left_rank[b, c]  int64  when, and in which order, cube c left the grid
  * shared by the batch: agent_colour[a], agent_present[a], cube_colour[c], inner[cell], blank[cell]
- * (the grid with nothing on it), seeds[b].
+ * (the grid with nothing on it), cell_x[cell] and cell_y[cell] (a cell's coordinates), seeds[b].
  *
  * A Kernel keeps a scratch area, so it is not re-entrant: one call at a time (it never
  * releases the GIL).
