@@ -155,7 +155,7 @@ class RefWorld:
     def move(self, actions, fused) -> None:
         order = sorted(self.agents, key=lambda i: draw_key(self.seed, Stream.MOVE_ORDER, self.tick, i))
         for i in order:
-            if i in fused:
+            if i in fused or actions[i] == -1:  # -1: the agent does not act this tick
                 continue
             me = self.agents[i]
             dx, dy = ACTION_OFFSETS[actions[i]]

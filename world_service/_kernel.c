@@ -33,6 +33,7 @@
 #define CUBE_BASE (1 << 20)
 #define NOT_ON_GRID (-1)
 #define ABSENT (-1)
+#define NO_ACTION (-1) /* an agent that does not act this tick: it stays put, can be pushed */
 #define SMALL_SORT 32 /* lists up to this long are sorted by ranks, without a branch */
 
 /* ------------------------------------------------------------------ directions */
@@ -476,12 +477,12 @@ static int64_t fuse(Kernel *k, Py_ssize_t b, int64_t tick, const int64_t *act, d
         return 0;
     for (Py_ssize_t i = 0; i < k->n_present; i++) {
         int64_t a = k->roster[i], d = act[a], cell = ac[a];
-        if (cell == NOT_ON_GRID)
+        /* Each candidate is enumerated once, from its west or north agent (action E or S). */
+        if (cell == NOT_ON_GRID || d == NO_ACTION)
             continue;
         int64_t s = k->steps[d];
         int32_t v1 = g[cell + s], v2, v3;
-        /* Each candidate is enumerated once, from its west or north agent (action E or S).
-         * One test, so one branch, and one that is seldom taken. */
+        /* One test, so one branch, and one that is seldom taken. */
         if ((((uint64_t)d - 1) > 1) | (v1 < CUBE_BASE))
             continue;
         v2 = g[cell + 2 * s]; /* v1 is a cube, on an inner cell: this is on the grid */
@@ -559,7 +560,7 @@ static void move(Kernel *k, Py_ssize_t b, int64_t tick, const int64_t *act)
     sort_keyed(order, n);
     for (Py_ssize_t i = 0; i < n; i++) {
         int64_t a = order[i].id, here = ac[a];
-        if (k->fused[a] || here == NOT_ON_GRID)
+        if (k->fused[a] || here == NOT_ON_GRID || act[a] == NO_ACTION)
             continue;
         int64_t s = k->steps[act[a]], cur = here + s;
         int32_t v;
@@ -649,7 +650,8 @@ static int get_int64s(PyObject *obj, Py_buffer *view, const char *name, Py_ssize
 
 PyDoc_STRVAR(step_doc, "step(tick, actions, rewards, fusions)\n--\n\n"
                        "One tick of spec section 2 in every world.  actions: (B, A) int64, indices 0..3 "
-                       "(those of absent agents are ignored); rewards (B, A) float64 and fusions (B,) int64 "
+                       "or NO_ACTION (-1) for an agent that does not act this tick (those of absent agents "
+                       "are ignored); rewards (B, A) float64 and fusions (B,) int64 "
                        "are written.  Refuses bad actions before anything moves.");
 
 static PyObject *kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
@@ -680,12 +682,12 @@ static PyObject *kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
     int bad = 0;
     for (Py_ssize_t b = 0; b < B; b++)
         for (Py_ssize_t a = 0; a < A; a++)
-            bad |= k->present[a] & ((uint64_t)actions[b * A + a] > 3);
+            bad |= k->present[a] & ((uint64_t)(actions[b * A + a] - NO_ACTION) > 3 - NO_ACTION);
     if (bad) {
         PyBuffer_Release(&va);
         PyBuffer_Release(&vr);
         PyBuffer_Release(&vf);
-        PyErr_SetString(PyExc_ValueError, "actions must be 0 (N), 1 (E), 2 (S) or 3 (W)");
+        PyErr_SetString(PyExc_ValueError, "actions must be 0 (N), 1 (E), 2 (S), 3 (W) or NO_ACTION (-1)");
         return NULL;
     }
     k->n_present = 0;
@@ -997,7 +999,7 @@ PyMODINIT_FUNC PyInit__kernel(void)
         PyModule_AddIntConstant(m, "EMPTY", EMPTY) < 0 || PyModule_AddIntConstant(m, "WALL", WALL) < 0 ||
         PyModule_AddIntConstant(m, "CUBE_BASE", CUBE_BASE) < 0 ||
         PyModule_AddIntConstant(m, "NOT_ON_GRID", NOT_ON_GRID) < 0 ||
-        PyModule_AddIntConstant(m, "ABSENT", ABSENT) < 0 ||
+        PyModule_AddIntConstant(m, "ABSENT", ABSENT) < 0 || PyModule_AddIntConstant(m, "NO_ACTION", NO_ACTION) < 0 ||
         PyModule_AddIntConstant(m, "MOVE_ORDER", IGRL_MOVE_ORDER) < 0 ||
         PyModule_AddIntConstant(m, "FUSION_ORDER", IGRL_FUSION_ORDER) < 0 ||
         PyModule_AddIntConstant(m, "RESPAWN", IGRL_RESPAWN) < 0 ||

@@ -47,6 +47,7 @@ EMPTY = _kernel.EMPTY
 WALL = _kernel.WALL
 CUBE_BASE = _kernel.CUBE_BASE
 NOT_ON_GRID = _kernel.NOT_ON_GRID
+NO_ACTION = _kernel.NO_ACTION
 
 
 class TickResult(NamedTuple):
@@ -225,9 +226,11 @@ class CubeWorld:
     # ------------------------------------------------------------------ a tick
 
     def step(self, actions: np.ndarray) -> TickResult:
-        """One tick of spec section 2 in every world; actions (B, A) are indices 0..3.
+        """One tick of spec section 2 in every world; actions (B, A) are indices 0..3, or
+        NO_ACTION for an agent that does not act this tick (late for its deadline): like a
+        fused agent, it stays put and can still be pushed.
 
-        Bad actions (outside 0..3 for a present agent, or not B x A of them) are refused
+        Bad actions (anything else for a present agent, or not B x A of them) are refused
         with a ValueError before anything moves."""
         actions = np.ascontiguousarray(actions, dtype=np.int64)
         if actions.size != self.batch * self.n_agents:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tests.reference_model import RefWorld
-from world_service.engine import CubeWorld
+from world_service.engine import NO_ACTION, CubeWorld
 from world_service.maps import Placement, WorldMap
 from world_service.perception import perceive
 from world_service.rules import ACTION_OFFSETS, Rules
@@ -41,6 +41,8 @@ def pushy_actions(rng: np.random.Generator, m: WorldMap) -> np.ndarray:
         toward = [d for d, (dx, dy) in enumerate(ACTION_OFFSETS) if (a.x + dx, a.y + dy) in cubes]
         if toward and rng.random() < 0.8:
             actions[i] = rng.choice(toward)
+        elif rng.random() < 0.1:
+            actions[i] = NO_ACTION  # late for its deadline: does not act
     return actions
 
 

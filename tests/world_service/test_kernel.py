@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from protocol.draws import Stream, key, uniform
+from tests.helpers import world_of
 from tests.reference_model import RefWorld
 from world_service import _kernel
-from world_service.engine import CubeWorld
+from world_service.engine import NO_ACTION, CubeWorld
 from world_service.maps import Placement, WorldMap
 from world_service.perception import direction4, perceive, sector8
 from world_service.rules import Rules, alternating_colours
@@ -140,3 +141,20 @@ def test_the_kernel_refuses_arrays_it_cannot_use():
         world.grid = np.zeros_like(world.grid)  # the kernel holds the arrays: never rebind them
     with pytest.raises(ValueError, match="colour"):
         CubeWorld(5, 5, [1], [0, 2], [0, 1])
+
+
+def test_an_agent_that_does_not_act_stays_put_can_be_pushed_and_does_not_fuse():
+    world = world_of("""
+        .......
+        .YybB..
+        .......
+        YB.....
+        .......
+    """)
+    # Agent 0 would fuse with agent 1 but does not act, so agent 1 pushes it west with both
+    # cubes; agent 2 pushes agent 3, which does not act either, east.
+    result = world.step(np.array([[NO_ACTION, 3, 1, NO_ACTION]]))
+    assert result.fusions.tolist() == [0]
+    assert [(a.x, a.y) for a in world.snapshot().agents] == [(0, 1), (3, 1), (1, 3), (2, 3)]
+    with pytest.raises(ValueError, match="NO_ACTION"):
+        world.step(np.array([[-2, 0, 0, 0]]))
