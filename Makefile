@@ -6,8 +6,9 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test bench clean
 
-# The pettingzoo extra too, so that its tests run (they skip where it is missing).
-$(STAMP): pyproject.toml Makefile
+# The install compiles the kernels (setup.py), so a change to their C sources reinstalls; the
+# pettingzoo and figures extras too, so that their tests run.
+$(STAMP): pyproject.toml Makefile setup.py world_service/_kernel.c agent_worker/_tabular.c protocol/draws.h
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo,figures]'
 	touch $(STAMP)
@@ -31,4 +32,4 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_lockstep.py
 
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) runs build world_service/*.so

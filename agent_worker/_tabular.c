@@ -227,8 +227,17 @@ static PyObject *tabular_act(Tabular *t, PyObject *const *args, Py_ssize_t nargs
     const Py_ssize_t n = t->n_act;
     const int learning = t->mode == OLPOMDP && t->beta > 0.0;
     double pref[MAX_ACTIONS];
+    const Py_ssize_t ahead = 8; /* rows are random in tables of megabytes: ask for them early */
+    if (t->mode != UNIFORM)
+        for (Py_ssize_t i = 0; i < ahead && i < t->N; i++)
+            __builtin_prefetch(table + (i * t->n_obs + obs[i]) * t->width);
     for (Py_ssize_t i = 0; i < t->N; i++) {
         double *p = pi + i * n;
+        if (t->mode != UNIFORM && i + ahead < t->N) {
+            const double *next = table + ((i + ahead) * t->n_obs + obs[i + ahead]) * t->width;
+            __builtin_prefetch(next);
+            __builtin_prefetch(next + 8);
+        }
         if (t->mode == UNIFORM) {
             for (Py_ssize_t a = 0; a < n; a++)
                 p[a] = 1.0 / (double)n;

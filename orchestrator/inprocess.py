@@ -9,6 +9,8 @@ the same roster changes at the same ticks, of the multi-process run with that wo
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from agent_worker.registry import LearnerSpec, make_learner
@@ -80,17 +82,26 @@ class InProcessRuntime:
         """The learner of an agent (batched over the worlds), for inspection."""
         return self.steps[agent].learner
 
-    def tick_once(self) -> np.ndarray:
-        """One tick in every world; returns fusions per world."""
+    def tick_once(self, timings: dict[str, float] | None = None) -> np.ndarray:
+        """One tick in every world; returns fusions per world.  With `timings`, adds the
+        seconds spent perceiving, in the agents' steps and in the rules (bench/profile_tick.py)."""
         world = self._world()
+        clock = time.perf_counter if timings is not None else None
+        started = clock() if clock else 0.0
         raw = perceive(world).raw
+        perceived = clock() if clock else 0.0
         actions = np.zeros((self.batch, world.n_agents), dtype=np.int64)
         tick = world.tick
         for agent, step in self.steps.items():
             actions[:, agent] = step(raw[:, agent], self._reward[:, agent], agent in self._starting, tick)
         self._starting.clear()
+        acted = clock() if clock else 0.0
         result = world.step(actions)
         self._reward = result.rewards
+        if clock:
+            for phase, seconds in (("perceive", perceived - started), ("agents", acted - perceived),
+                                   ("rules", clock() - acted)):
+                timings[phase] = timings.get(phase, 0.0) + seconds
         return result.fusions
 
     def begin_try(self, start: WorldMap | None) -> None:

@@ -20,7 +20,8 @@ enum igrl_stream {
     IGRL_RESPAWN = 4,      /* counters: tick, cube id */
     IGRL_PLACE_CUBE = 5,   /* counters: tick, cube id */
     IGRL_PLACE_AGENT = 6,  /* counters: tick, agent id */
-    IGRL_N_STREAMS = 7
+    IGRL_DERIVED = 7,      /* counters: what for (run seeds of an experiment's phases) */
+    IGRL_N_STREAMS = 8
 };
 
 /* The SplitMix64 finaliser. */
