@@ -146,8 +146,12 @@ def run_curriculum(
     resume: PolicyTables | None = None,
     stop: threading.Event | None = None,
     on_progress: Callable[[int, Curve], None] | None = None,
+    on_checkpoint_error: Callable[[OSError], None] | None = None,
 ) -> TrainResult:
-    """Play the curriculum of `config` on `runtime` (already holding no agent)."""
+    """Play the curriculum of `config` on `runtime` (already holding no agent).
+
+    A checkpoint that cannot be written (a full disk) raises, unless `on_checkpoint_error`
+    is given: then it is told, the last good checkpoint stays in place and the run goes on."""
     curve = Curve(config.window, runtime.batch)
     position = _Position()
     experiments = _experiment_starts(config.curriculum)
@@ -196,7 +200,12 @@ def run_curriculum(
     def checkpoint() -> TrainResult:
         result = TrainResult(tables(complete=False), curve, experiments, complete=False)
         if config.checkpoint is not None:
-            params_file.save(config.checkpoint, result.tables)
+            try:
+                params_file.save(config.checkpoint, result.tables)
+            except OSError as error:
+                if on_checkpoint_error is None:
+                    raise
+                on_checkpoint_error(error)
         return result
 
     last_checkpoint = position.tick
