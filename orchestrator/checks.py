@@ -30,17 +30,22 @@ def check_grid(width: int, height: int, where: str) -> None:
                          f"cells a side and {MAX_GRID_CELLS:,} cells in all")
 
 
-def memory_needed(worlds: int, agents: int, width: int, height: int, learning: bool) -> int:
-    """Bytes a batch needs, about: the agents' tables (OLPOMDP keeps three numbers per entry),
-    the grids, and per-agent arrays of the engine and perception."""
+def memory_needed(worlds: int, agents: int, width: int, height: int, learning: bool, ticks_held: int = 0) -> int:
+    """Bytes a batch needs, about: the agents' tables (OLPOMDP keeps three numbers per
+    entry), the grids and per-agent arrays of the engine, perception's pairwise offsets
+    (agents x agents per world), its offset tables (four entries per pair of cells'
+    offset, shared by the worlds) and `ticks_held` ticks of fusion counts per world (a try's)."""
     entries = N_REDUCED_OBSERVATIONS * N_ACTIONS * 8 * (3 if learning else 1)
-    grid = (width + 2) * (height + 2) * 4
-    return worlds * (agents * (entries + 400) + 2 * grid)
+    grid = (width + 2) * (height + 2) * 5  # the grid (int32) and the cube-blocked mask (bool)
+    pairs = agents * max(agents, 1) * 8 * 3
+    offsets = (2 * width + 3) * (2 * height + 3) * 25
+    return worlds * (agents * (entries + 400) + pairs + grid + 8 * ticks_held) + offsets
 
 
 def check_memory(worlds: int, agents: int, width: int, height: int, learning: bool, limit_gb: float,
-                 lower: str) -> None:
-    need = memory_needed(worlds, agents, width, height, learning)
+                 lower: str, ticks_held: int = 0) -> None:
+    """Refuse a run whose estimate passes the limit, saying which options lower it."""
+    need = memory_needed(worlds, agents, width, height, learning, ticks_held)
     if need > limit_gb * 2**30:
         raise UsageError(f"this needs about {need / 2**30:.1f} GB ({worlds:,} worlds x {agents} agents, "
                          f"{width}x{height}), more than the limit of {limit_gb:g} GB; lower {lower}, "

@@ -11,7 +11,7 @@ from protocol.arguments import float_in, int_in
 from world_service.command import add_rules_arguments, rules_from
 from world_service.maps import MapError, WorldMap, parse_map
 
-from ..checks import DEFAULT_MEMORY_LIMIT_GB, check_grid, finite_json
+from ..checks import DEFAULT_MEMORY_LIMIT_GB, MAX_GRID_CELLS, MAX_GRID_SIDE, check_grid, finite_json
 
 __all__ = ["add_rules_arguments", "rules_from", "read_map", "emit", "add_seed", "add_population",
            "add_memory_limit", "grid_of"]
@@ -42,9 +42,12 @@ def read_map(source: str) -> WorldMap:
     if "\x00" in text:
         line = text[:text.index("\x00")].count("\n") + 1
         raise MapError(f"{source}:{line}: a NUL character: this is a binary file, not a map")
-    world_map = parse_map(text, source)
-    check_grid(world_map.width, world_map.height, source)
-    return world_map
+    rows = [line.rstrip(" \t\r") for line in text.splitlines()]
+    rows = [line for line in rows if line]
+    width, height = max((len(line) for line in rows), default=0), len(rows)
+    if width > MAX_GRID_SIDE or height > MAX_GRID_SIDE or width * height > MAX_GRID_CELLS:
+        check_grid(width, height, source)  # refused before parsing, which would take long
+    return parse_map(text, source)
 
 
 def emit(args: argparse.Namespace, data, text: str) -> None:
@@ -77,5 +80,6 @@ def add_memory_limit(parser: argparse.ArgumentParser) -> None:
 def grid_of(args: argparse.Namespace) -> tuple[int, int]:
     if getattr(args, "size", None) is not None:
         args.width = args.height = args.size
-    check_grid(args.width, args.height, "--width/--height")
+        check_grid(args.width, args.height, f"--size {args.size}")
+    check_grid(args.width, args.height, f"--width {args.width} --height {args.height}")
     return args.width, args.height
