@@ -74,21 +74,34 @@ class PolicyTables:
 
 def save(path: str | os.PathLike, tables: PolicyTables) -> None:
     """Write atomically: a temporary file beside the target, fsync, then rename over it."""
+    def write(f) -> None:
+        np.savez(
+            f,
+            format=np.array(FORMAT),
+            version=np.array(VERSION),
+            theta=tables.theta,
+            colours=tables.colours,
+            meta=np.array(json.dumps(tables.meta)),
+        )
+
+    write_atomically(path, write)
+
+
+def write_atomically(path: str | os.PathLike, content) -> None:
+    """Replace `path` by new content, or leave it as it was: `content` (text, bytes, or a
+    function writing to a binary file) goes to a temporary file beside the target, which is
+    flushed to disk and renamed over it.  The file gets the umask's usual mode."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
         umask = os.umask(0)
         os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; a params file is as readable as any other
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; an output is as readable as any other file
         with os.fdopen(fd, "wb") as f:
-            np.savez(
-                f,
-                format=np.array(FORMAT),
-                version=np.array(VERSION),
-                theta=tables.theta,
-                colours=tables.colours,
-                meta=np.array(json.dumps(tables.meta)),
-            )
+            if callable(content):
+                content(f)
+            else:
+                f.write(content.encode("utf-8") if isinstance(content, str) else content)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
