@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
+import tempfile
 import threading
 import time
 from contextlib import contextmanager
@@ -23,7 +25,7 @@ import numpy as np
 
 from agent_worker import params
 from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA
-from agent_worker.params import OutputPathError
+from agent_worker.params import OutputPathError, ParamsFileError, write_atomically
 from agent_worker.registry import LearnerSpec, available, factory, make_learner
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 from protocol.arguments import endpoint, float_in, int_in, run_id
@@ -38,13 +40,17 @@ from ..training import Interrupted, RunConfig, TrainResult, run_curriculum
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
 
 EXIT_INTERRUPTED = 130
+EXIT_RUNTIME = 1
+DEFAULT_BATCH = 32
+DEFAULT_WINDOW = 1000
 
 
 def add_parsers(sub, formatter) -> None:
     p = sub.add_parser("train", formatter_class=formatter,
                        help="learn policies in-process, batched over independent worlds")
     add_job_options(p)
-    p.add_argument("--batch", type=int_in(1), default=32, help="independent worlds learning side by side")
+    p.add_argument("--batch", type=int_in(1),
+                   help=f"independent worlds learning side by side (default {DEFAULT_BATCH})")
     p.add_argument("--replica", type=int_in(0), metavar="B",
                    help="play world B of the run seed alone (the same as world B of a batch)")
     p.set_defaults(run=train)
@@ -82,7 +88,9 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     group.add_argument("--learner-config", metavar="JSON",
                        help="options of another learner as a JSON object (instead of --alpha/--beta)")
     group.add_argument("--start", metavar="PARAMS", help="start from copies of these learned tables (by colour)")
-    p.add_argument("--window", type=int_in(1), default=1000, help="ticks per point of the learning curve")
+    p.add_argument("--window", type=int_in(1),
+                   help=f"ticks per point of the learning curve (default {DEFAULT_WINDOW}, or the whole run "
+                        "if shorter)")
     p.add_argument("--out", required=True, help="parameter file to write (also the checkpoint while running)")
     p.add_argument("--curve-out", help="also write the learning curve and summary as JSON here")
     p.add_argument("--checkpoint-every", type=int_in(1), default=10_000,
@@ -132,17 +140,32 @@ def learner_from(args: argparse.Namespace) -> LearnerSpec:
             raise UsageError(f"--learner-config: expected a JSON object, got {args.learner_config!r}")
         spec = LearnerSpec(args.learner, config)
     factory(spec.name)  # unknown names and unloadable entry points fail now, and so do bad options:
-    make_learner(spec, 1, 0, 0, np.zeros((1, N_REDUCED_OBSERVATIONS, N_ACTIONS)))
+    try:
+        make_learner(spec, 1, 0, 0, np.zeros((1, N_REDUCED_OBSERVATIONS, N_ACTIONS)))
+    except ValueError as error:
+        raise UsageError(f"--learner {spec.name}: {error}") from None
+    if args.start is None:
+        try:
+            make_learner(spec, 1, 0, 0, None)
+        except ValueError as error:
+            raise UsageError(f"--learner {spec.name}: {error}; give them with --start PARAMS") from None
     return spec
 
 
 def config_from(args: argparse.Namespace, batch: int, first_world: int) -> RunConfig:
     curriculum = curriculum_from(args)
     learner = learner_from(args)
+    if args.window is None:
+        args.window = min(DEFAULT_WINDOW, curriculum.total_ticks)
+    elif args.window > curriculum.total_ticks:
+        raise UsageError(f"--window {args.window} is longer than the run ({curriculum.total_ticks} ticks): the "
+                         "learning curve would have no point; give a --window of at most the run's ticks")
     agents = max(len(e.agent_colours) for e in curriculum.experiments)
     width = max(e.width for e in curriculum.experiments)
     height = max(e.height for e in curriculum.experiments)
-    check_memory(batch, agents, width, height, True, args.max_memory, "--batch")
+    longest_try = max(e.ticks for e in curriculum.experiments)
+    check_memory(batch, agents, width, height, True, args.max_memory, "--batch (or the agents, the grid or "
+                 "the ticks per try)", longest_try)
     start = params.load(args.start) if args.start else None
     if start is not None:
         start.for_roster(curriculum.agent_colours, 1)  # a file without the colours needed fails now
@@ -151,6 +174,7 @@ def config_from(args: argparse.Namespace, batch: int, first_world: int) -> RunCo
 
 
 def checked_outputs(args: argparse.Namespace) -> tuple[Path, Path | None]:
+    """The output files, checked (and their directories made) last, once all else is valid."""
     try:
         out = check_output(args.out, "--out")
         curve = check_output(args.curve_out, "--curve-out")
@@ -158,15 +182,38 @@ def checked_outputs(args: argparse.Namespace) -> tuple[Path, Path | None]:
         raise UsageError(str(error)) from None
     if curve is not None and curve.resolve() == out.resolve():
         raise UsageError("--curve-out and --out name the same file")
+    if args.resume is None or Path(args.resume).resolve() != out.resolve():
+        _refuse_to_overwrite_a_checkpoint(out)
     return out, curve
 
 
-def resumed(args: argparse.Namespace):
+def _refuse_to_overwrite_a_checkpoint(out: Path) -> None:
+    """An unfinished run's checkpoint is work: it is replaced only by continuing that run."""
+    if not out.is_file():
+        return
+    try:
+        meta = params.load(out).meta
+    except ParamsFileError:
+        return  # not a parameter file: an ordinary output to replace
+    if meta.get("complete", True) is False:
+        raise UsageError(f"--out {out}: holds the checkpoint of an unfinished run (tick {meta.get('ticks')}); "
+                         f"continue it with --resume {out}, or remove the file, or choose another --out")
+
+
+def resumed(args: argparse.Namespace, config: RunConfig) -> params.PolicyTables | None:
+    """The checkpoint to continue from, checked against this command's run before any work."""
     if args.resume is None:
         return None
     checkpoint = params.load(args.resume)
     if checkpoint.meta.get("complete", True) or "resume" not in checkpoint.meta:
-        raise UsageError(f"--resume {args.resume}: not a checkpoint of an unfinished run (it is complete)")
+        raise UsageError(f"--resume {args.resume}: not the checkpoint of an unfinished run (it holds finished "
+                         "tables); give the --out of an interrupted igrl train or run")
+    saved, current = checkpoint.meta["resume"].get("identity", {}), config.identity()
+    differ = [k for k in sorted(set(saved) | set(current)) if saved.get(k) != current.get(k)]
+    if differ:
+        raise UsageError(f"--resume {args.resume}: the checkpoint was written by another run: its "
+                         f"{', '.join(differ)} differ from this command's; resume with the options of the run "
+                         "that wrote it")
     return checkpoint
 
 
@@ -183,8 +230,8 @@ def stop_on_signals():
         if stop.is_set():
             raise KeyboardInterrupt
         stop.set()
-        print(f"\n{signal.Signals(signum).name}: finishing the current try, then writing a checkpoint "
-              "(send it again to stop at once)", file=sys.stderr)
+        print(f"{chr(10) if sys.stderr.isatty() else ''}{signal.Signals(signum).name}: finishing the current try, "
+              "then writing a checkpoint (send it again to stop at once)", file=sys.stderr, flush=True)
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -196,70 +243,117 @@ def stop_on_signals():
 
 def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label: str, extra: dict) -> int:
     """Run the job on the runtime `runtime_factory()` builds; write the outputs."""
+    resume = resumed(args, config)
     out, curve_path = checked_outputs(args)
-    resume = resumed(args)
     total = config.curriculum.total_ticks
-    meter = Progress(label, total, not args.quiet)
+    first_tick = resume.meta["ticks"] if resume is not None else 0
+    meter = Progress(label, total, not args.quiet, done_before=first_tick)
+    failed_checkpoint: list[OSError] = []
 
     def progress(tick: int, curve) -> None:
         last = f"{curve.efficiency[-1].mean:.1f} fusions/1000 ticks" if curve.efficiency else "no window yet"
         meter.update(tick, f"{last}, {len(runtime.agents)} agents")
 
+    def checkpoint_failed(error: OSError) -> None:
+        if not failed_checkpoint:
+            meter.close()
+            print(f"igrl {args.command}: warning: cannot write the checkpoint {out}: {error.strerror or error}; "
+                  "going on (an older checkpoint, if any, stays in place)", file=sys.stderr)
+        failed_checkpoint.append(error)
+
     began = time.perf_counter()
     with stop_on_signals() as stop:
         runtime = runtime_factory()
         try:
-            result = run_curriculum(config, runtime, resume=resume, stop=stop, on_progress=progress)
+            result = run_curriculum(config, runtime, resume=resume, stop=stop, on_progress=progress,
+                                    on_checkpoint_error=checkpoint_failed)
         except Interrupted as interrupted:
             meter.close()
-            write_curve(curve_path, summary(args, config, interrupted.result, out, time.perf_counter() - began,
-                                            extra))
+            where = str(out)
+            if failed_checkpoint:
+                where = save_elsewhere(args, out, interrupted.result.tables)
+                if where is None:
+                    return EXIT_RUNTIME
+            write_curve(args, curve_path, summary(args, config, interrupted.result, Path(where),
+                                            time.perf_counter() - began, extra))
             print(f"igrl {args.command}: interrupted at tick {interrupted.tick} of {total}; the checkpoint is in "
-                  f"{out}; continue with the same command and --resume {out}", file=sys.stderr)
+                  f"{where}; continue with the same command and --resume {where}", file=sys.stderr)
             return EXIT_INTERRUPTED
         except KeyboardInterrupt:
             meter.close()
-            print(f"igrl {args.command}: stopped at once; the last checkpoint, if any, is in {out}", file=sys.stderr)
+            written = out.is_file() and out.stat().st_mtime >= time.time() - (time.perf_counter() - began)
+            kept = (f"the last checkpoint is in {out} (continue with --resume {out})" if written and
+                    not failed_checkpoint else "no checkpoint was written")
+            print(f"igrl {args.command}: stopped at once; {kept}", file=sys.stderr)
             return EXIT_INTERRUPTED
         finally:
             runtime.close()
     meter.close()
-    params.save(out, result.tables)
-    data = summary(args, config, result, out, time.perf_counter() - began, extra)
-    failed = write_curve(curve_path, data)
+    try:
+        params.save(out, result.tables)
+        saved = out
+    except OSError as error:
+        print(f"igrl {args.command}: error: --out {out}: cannot write the parameters: {error.strerror or error}",
+              file=sys.stderr)
+        where = save_elsewhere(args, out, result.tables)
+        if where is None:
+            return EXIT_RUNTIME
+        saved = Path(where)
+    data = summary(args, config, result, saved, time.perf_counter() - began, extra)
+    failed = write_curve(args, curve_path, data)
     final = result.curve.efficiency[-1] if result.curve.efficiency else None
     text = (f"{label}: {config.batch} world(s) x {len(result.tables.colours)} agents, {total} ticks "
             f"({len(config.curriculum.experiments)} experiments) in {data['seconds']:.1f} s\n"
             f"efficiency over the last {config.window} ticks (fusions per 1000 ticks, mean [95% CI] over worlds): "
-            f"{final if final else 'no full window'}\nsaved {out}")
+            f"{final if final else 'no full window'}\nsaved {saved}")
     emit(args, data, text)
-    return 1 if failed else 0
+    return EXIT_RUNTIME if failed or saved != out else 0
+
+
+def save_elsewhere(args: argparse.Namespace, out: Path, tables: params.PolicyTables) -> str | None:
+    """--out cannot be written (a full disk): the tables go to the temporary directory
+    instead, and the user is told where; None when that fails too."""
+    fd, fallback = tempfile.mkstemp(prefix=f"igrl-{out.stem}-", suffix=out.suffix or ".npz")
+    os.close(fd)
+    try:
+        params.save(fallback, tables)
+    except OSError as error:
+        Path(fallback).unlink(missing_ok=True)
+        print(f"igrl {args.command}: error: the parameters could not be saved anywhere ({out}: no room or no "
+              f"access; {fallback}: {error.strerror or error}); free some space and run again", file=sys.stderr)
+        return None
+    print(f"igrl {args.command}: the parameters were saved to {fallback} instead of {out}", file=sys.stderr)
+    return fallback
 
 
 def summary(args, config: RunConfig, result: TrainResult, out: Path, seconds: float, extra: dict) -> dict:
     final = result.curve.efficiency[-1] if result.curve.efficiency else None
     return {
         "params": str(out), "complete": result.complete, "ticks": result.tables.meta["ticks"],
-        "batch": config.batch, "seed": config.seed, "world_seeds": result.tables.meta["world_seeds"],
+        "batch": config.batch, "first_world": config.first_world, "seed": config.seed,
+        "world_seeds": result.tables.meta["world_seeds"],
         "seconds": round(seconds, 2), "experiments": result.experiments,
         "final_efficiency": final.as_dict() if final else None, "curve": result.curve.as_dict(), **extra,
     }
 
 
-def write_curve(path: Path | None, data: dict) -> bool:
-    """Write the curve file; on failure say so (the params are safe) and return True."""
+def write_curve(args: argparse.Namespace, path: Path | None, data: dict) -> bool:
+    """Write the curve file atomically; on failure say so (the params are safe) and return True."""
     if path is None:
         return False
     try:
-        path.write_text(json.dumps(finite_json(data), indent=2, allow_nan=False))
+        write_atomically(path, json.dumps(finite_json(data), indent=2, allow_nan=False) + "\n")
     except OSError as error:
-        print(f"igrl: error: --curve-out {path}: {error.strerror}; the parameters were saved", file=sys.stderr)
+        print(f"igrl {args.command}: error: --curve-out {path}: cannot be written: {error.strerror or error}; "
+              f"the parameters are in {data['params']}", file=sys.stderr)
         return True
     return False
 
 
 def train(args: argparse.Namespace) -> int:
-    batch, first = (1, args.replica) if args.replica is not None else (args.batch, 0)
+    if args.replica is not None and args.batch is not None:
+        raise UsageError("give at most one of --batch and --replica (--replica B plays world B of the run alone)")
+    batch, first = (1, args.replica) if args.replica is not None else (args.batch or DEFAULT_BATCH, 0)
     config = config_from(args, batch, first)
     return execute(args, config, lambda: InProcessRuntime(config.world_seeds(), config.rules), "train",
                    {"runtime": "in-process"})
