@@ -7,6 +7,7 @@ are not independent, so the interval is taken over the replicas' means when R < 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,9 +56,10 @@ class Measure:
 
 
 def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1000,
-             policy: LearnerSpec | None = None) -> Measure:
+             policy: LearnerSpec | None = None, on_progress: Callable[[int], None] | None = None) -> Measure:
     """Fixed policies: `tables` copied by colour (frozen), or, when None, `policy` (default:
-    uniform random), for one series of `ticks` ticks per world."""
+    uniform random), for one series of `ticks` ticks per world.  `on_progress(ticks done)`
+    is called every 100 ticks."""
     if ticks < 1:
         raise ValueError(f"a series lasts at least one tick, got {ticks}")
     runtime = InProcessRuntime(world_seeds(population.seed, population.series), population.rules)
@@ -70,6 +72,12 @@ def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1
         replicas = min(population.series, tables.theta.shape[0])
     for i, colour in enumerate(colours):
         runtime.add_agent(colour, spec, None if theta is None else theta[:, i])
-    per_series = runtime.run_try(ticks, None).sum(axis=1) * 1000.0 / ticks
+    runtime.begin_try(None)
+    fusions = np.zeros(population.series, dtype=np.int64)
+    for tick in range(ticks):
+        fusions += runtime.tick_once()
+        if on_progress is not None and (tick + 1) % 100 == 0:
+            on_progress(tick + 1)
+    per_series = fusions * 1000.0 / ticks
     groups = np.arange(population.series) % replicas
     return Measure(grouped_interval(per_series, groups), population.series, replicas, per_series)

@@ -6,9 +6,11 @@ import argparse
 
 from agent_worker import params
 from protocol.arguments import int_in
+from world_service.rules import alternating_colours
 
 from ..checks import UsageError, check_memory
 from ..evaluation import Population, evaluate
+from ..progress import Progress
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
 
 
@@ -20,7 +22,7 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--series", type=int_in(1), default=100, help="series, each from a new random placement")
     p.add_argument("--ticks", type=int_in(1), default=1000, help="ticks per series")
     p.add_argument("--json", action="store_true", help="machine-readable output (docs/cli.md)")
-    p.add_argument("--quiet", action="store_true", help="(kept for symmetry with train; evaluate prints no progress)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
     add_seed(p, "seed of the series' worlds")
     add_memory_limit(p)
     add_rules_arguments(p)
@@ -31,18 +33,30 @@ def evaluate_command(args: argparse.Namespace) -> int:
     if (args.params is None) == (not args.random):
         raise UsageError("give exactly one of --params FILE and --random")
     width, height = grid_of(args)
-    population = Population(width, height, args.agents, args.cubes, args.series, args.seed, rules_from(args))
-    check_memory(args.series, args.agents, width, height, False, args.max_memory, "--series or --agents")
+    try:
+        population = Population(width, height, args.agents, args.cubes, args.series, args.seed, rules_from(args))
+    except ValueError as error:
+        raise UsageError(f"--agents {args.agents} --cubes {args.cubes}: {error}") from None
+    check_memory(args.series, args.agents, width, height, False, args.max_memory,
+                 "--series, --agents or the grid")
     tables = None if args.random else params.load(args.params)
-    measure = evaluate(population, tables, args.ticks)
+    if tables is not None:
+        tables.for_roster(alternating_colours(args.agents), 1)  # a file without the colours needed fails now
+    meter = Progress("evaluate", args.ticks, not args.quiet)
+    measure = evaluate(population, tables, args.ticks, on_progress=meter.update)
+    meter.close()
     policy = "random" if args.random else args.params
     data = {
         "policy": policy, "world": f"{width}x{height}", "width": width, "height": height,
         "agents": args.agents, "cubes": args.cubes, "series": args.series, "ticks": args.ticks, "seed": args.seed,
         "replicas": measure.replicas, "efficiency": measure.efficiency.as_dict(),
     }
-    grouped = f", interval over {measure.replicas} learned replicas" if measure.replicas < args.series else ""
+    if args.random:
+        grouped = "series independent"
+    else:
+        grouped = (f"interval over the {measure.replicas} learned replicas (series r plays replica r mod "
+                   f"{measure.replicas})" if measure.replicas < args.series else "one learned replica per series")
     text = (f"{policy}: {args.agents} agents, {args.cubes} cubes, {width}x{height}, {args.series} series of "
-            f"{args.ticks} ticks{grouped}: {measure.efficiency} fusions per 1000 ticks (mean [95% CI])")
+            f"{args.ticks} ticks, {grouped}: {measure.efficiency} fusions per 1000 ticks (mean [95% CI])")
     emit(args, data, text)
     return 0
