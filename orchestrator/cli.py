@@ -1,6 +1,7 @@
 """The `igrl` command line: parsing and dispatch only; each family of subcommands lives
 in `orchestrator.commands`.  A user's mistake ends in one line on standard error and exit
-status 2, before any work; an interrupted run in a checkpoint and status 130."""
+status 2, before any work; an interrupted run in a checkpoint and status 130; a failure of
+the machinery (a process of a run, a disk that fills up) in one line and status 1."""
 
 from __future__ import annotations
 
@@ -14,24 +15,34 @@ from world_service.maps import MapError
 from .checks import UsageError
 from .commands import evaluate, inspect, services, train
 from .curriculum import CurriculumError
+from .zenoh_runtime import RuntimeFailure
 
 EXIT_USAGE = 2
 EXIT_RUNTIME = 1
+EXIT_INTERRUPTED = 130
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
     """Help with every default shown (none for flags and options without one)."""
 
     def _get_help_string(self, action):
-        if action.default in (None, False, argparse.SUPPRESS) or "%(default)" in (action.help or ""):
+        default = action.default
+        if default is None or default is False or default is argparse.SUPPRESS or "%(default)" in (action.help or ""):
             return action.help
         return super()._get_help_string(action)
 
 
+class _Parser(argparse.ArgumentParser):
+    """Refusals on one line: `igrl train: error: argument --ticks: ...; see igrl train --help`."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="igrl", formatter_class=_Formatter,
-                                     description="Multi-agent systems by incremental gradient RL (docs/cli.md).")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="igrl", formatter_class=_Formatter,
+                     description="Multi-agent systems by incremental gradient RL (docs/cli.md).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for family in (inspect, train, evaluate, services):
         family.add_parsers(sub, _Formatter)
     return parser
@@ -44,12 +55,16 @@ def main(argv: list[str] | None = None) -> int:
     except (UsageError, MapError, CurriculumError, ParamsFileError, OutputPathError, ValueError) as error:
         print(f"igrl {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    except WorkerError as error:
+    except (WorkerError, RuntimeFailure) as error:  # a process of a run failed, or did not answer
         print(f"igrl {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_RUNTIME
+    except OSError as error:  # the machine refused something checked before (a disk filled up)
+        where = f" {error.filename}" if error.filename else ""
+        print(f"igrl {args.command}: error:{where} {error.strerror or error}", file=sys.stderr)
         return EXIT_RUNTIME
     except KeyboardInterrupt:
         print(f"igrl {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     return status or 0
 
 
