@@ -36,7 +36,8 @@ def add_parsers(sub, formatter) -> None:
 
 
 def step(args: argparse.Namespace) -> None:
-    world = CubeWorld.from_map(read_map(args.map), [world_seed(args.seed)], rules_from(args))
+    seed = world_seed(args.seed)
+    world = CubeWorld.from_map(read_map(args.map), [seed], rules_from(args))
     try:
         actions = [parse_action(a) for a in args.actions.split(",")] if args.actions else []
     except ValueError as error:
@@ -46,7 +47,8 @@ def step(args: argparse.Namespace) -> None:
     result = world.step(np.array([actions]))
     rewards = result.rewards[0].tolist()
     text = render_map(world.snapshot()) + "rewards: " + " ".join(f"{r:g}" for r in rewards)
-    emit(args, {"map": render_map(world.snapshot()), "rewards": rewards, "fusions": int(result.fusions[0])}, text)
+    emit(args, {"map": render_map(world.snapshot()), "rewards": rewards, "fusions": int(result.fusions[0]),
+                "seed": args.seed, "world_seed": seed}, text)
 
 
 def perceive_map(args: argparse.Namespace) -> None:
