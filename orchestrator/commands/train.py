@@ -173,11 +173,14 @@ def config_from(args: argparse.Namespace, batch: int, first_world: int) -> RunCo
                      Path(args.out), args.checkpoint_every)
 
 
-def checked_outputs(args: argparse.Namespace) -> tuple[Path, Path | None]:
-    """The output files, checked (and their directories made) last, once all else is valid."""
+def checked_outputs(args: argparse.Namespace, more: list[tuple[str, str]] = ()) -> tuple[Path, Path | None]:
+    """The output files, checked (and their directories made) last, once all else is valid;
+    `more` are other (path, option) a runtime will write."""
     try:
         out = check_output(args.out, "--out")
         curve = check_output(args.curve_out, "--curve-out")
+        for path, option in more:
+            check_output(path, option)
     except OutputPathError as error:
         raise UsageError(str(error)) from None
     if curve is not None and curve.resolve() == out.resolve():
@@ -241,10 +244,12 @@ def stop_on_signals():
             signal.signal(s, h)
 
 
-def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label: str, extra: dict) -> int:
-    """Run the job on the runtime `runtime_factory()` builds; write the outputs."""
+def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label: str, extra: dict,
+            more_outputs: list[tuple[str, str]] = ()) -> int:
+    """Run the job on the runtime `runtime_factory()` builds, once everything is checked;
+    write the outputs."""
     resume = resumed(args, config)
-    out, curve_path = checked_outputs(args)
+    out, curve_path = checked_outputs(args, more_outputs)
     total = config.curriculum.total_ticks
     first_tick = resume.meta["ticks"] if resume is not None else 0
     meter = Progress(label, total, not args.quiet, done_before=first_tick)
@@ -365,22 +370,19 @@ def run(args: argparse.Namespace) -> int:
     config = config_from(args, 1, args.world)
     where = args.listen or (DEFAULT_ENDPOINT if _port_free(DEFAULT_ENDPOINT) else free_loopback_endpoint())
     run_dir = Path(args.run_dir) if args.run_dir else Path(f"{args.out}.run")
-    try:
-        check_output(str(run_dir / "logs" / "world.log"), "--run-dir")
-    except OutputPathError as error:
-        raise UsageError(str(error)) from None
-    if not args.quiet:
-        print(f"igrl run {args.run_id}: world service at {where}; attach more agents with:\n"
-              f"  igrl attach {args.run_id} --connect {where} --colour yellow --copy-from 0\n"
-              f"logs and worker checkpoints in {run_dir}/", file=sys.stderr)
 
     def start():
+        if not args.quiet:
+            print(f"igrl run {args.run_id}: world service at {where}; attach more agents with:\n"
+                  f"  igrl attach {args.run_id} --connect {where} --colour yellow --copy-from 0\n"
+                  f"logs and worker checkpoints in {run_dir}/", file=sys.stderr)
         return ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
                             deadline=args.deadline, max_misses=args.max_misses,
                             checkpoint_every=args.checkpoint_every, view=args.view)
 
     return execute(args, config, start, f"run {args.run_id}",
-                   {"runtime": "zenoh", "run_id": args.run_id, "endpoint": where, "run_dir": str(run_dir)})
+                   {"runtime": "zenoh", "run_id": args.run_id, "endpoint": where, "run_dir": str(run_dir)},
+                   more_outputs=[(str(run_dir / "logs" / "world.log"), "--run-dir")])
 
 
 def _port_free(where: str) -> bool:
