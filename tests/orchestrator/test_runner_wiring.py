@@ -147,7 +147,10 @@ def test_rewards_reach_the_fusing_agents_rows_in_their_own_world(recording):
     fusing = {0: (0, 1), 1: (2, 3)}  # world -> its fusing agents
     scripted = {agent: np.array([(fuse if agent in fusing[b] else away)[agent] for b in (0, 1)]) for agent in range(4)}
 
-    play(lambda agent, tick, obs: (scripted[agent] - turns[agent]) % 4 if tick == 0 else (away[agent] - turns[agent]) % 4)
+    def play_it(agent, tick, obs):  # world actions wanted, turned into each agent's frame
+        return ((scripted[agent] if tick == 0 else away[agent]) - turns[agent]) % 4
+
+    play(play_it)
     fusions = runtime.run_try(1, TWO_PAIRS)
     assert fusions.tolist() == [[1], [1]]
     runtime.run_try(1, TWO_PAIRS)  # walking away: no fusion, no reward
