@@ -287,7 +287,9 @@ def test_object_counts_stay_constant_and_cubes_stay_inner_over_random_play():
         step_names(world, " ".join(rng.choice(list("NESW"), world.n_agents)))
         snap = world.snapshot()
         assert len(snap.agents) == 4
-        assert len(snap.cubes) + int((world.cube_cell == -1).sum()) == 4
+        assert len(snap.cubes) == 4  # with inner cells to spare, fused cubes are back within the tick
+        held = world.grid[0][world.grid[0] >= 0]  # what the grid itself holds, not the records
+        assert sorted(held.tolist()) == [0, 1, 2, 3] + [(1 << 20) + k for k in range(4)]
         assert all(world.inner[world.cell_of(c.x, c.y)] for c in snap.cubes)
         cells = [(o.x, o.y) for o in snap.agents + snap.cubes]
         assert len(set(cells)) == len(cells)
