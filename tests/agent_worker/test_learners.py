@@ -139,3 +139,30 @@ def test_observations_outside_the_table_are_refused():
     with pytest.raises(ValueError, match="expected 2 observations"):
         learner.act(np.array([3]), 0)
     assert np.array_equal(learner.theta, np.zeros((2, 256, 4)))
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.5, 0.9])
+def test_a_new_try_resets_the_trace_for_every_beta(beta):
+    """After begin_try the first reward moves theta by alpha * r * (e_a - pi) in the row just
+    seen, and nowhere else: nothing of the last try's trace is left."""
+    alpha = 0.5
+    learner = Olpomdp(np.zeros((2, 3, 4)), seeds=[1, 2], agent_ids=[0, 1], alpha=alpha, beta=beta)
+    learner.begin_try(0)
+    for tick, obs in enumerate([0, 1, 2, 1]):
+        learner.act(np.array([obs, obs]), tick)
+        learner.observe(np.array([1.0, 0.0]))  # rewards on the way: a trace worth keeping, were it kept
+    assert np.abs(learner.trace()).sum() > 0
+    learner.begin_try(4)
+    assert np.array_equal(learner.trace(), np.zeros((2, 3, 4)))
+    before = learner.theta.copy()
+    pi = learner.probabilities(np.array([0, 0]))
+    actions = learner.act(np.array([0, 0]), 4)
+    learner.observe(np.array([2.0, 3.0]))
+    change = learner.theta - before
+    for i, reward in enumerate((2.0, 3.0)):
+        expected = np.zeros((3, 4))
+        expected[0] = alpha * reward * (np.eye(4)[actions[i]] - pi[i])
+        assert np.allclose(change[i], expected, atol=1e-12), (beta, i)
+    z = np.zeros((2, 3, 4))
+    z[:, 0] = np.eye(4)[actions] - pi
+    assert np.allclose(learner.trace(), z)
