@@ -27,8 +27,8 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
 
     def _get_help_string(self, action):
         default = action.default
-        if default is None or default is False or default is argparse.SUPPRESS or "%(default)" in (action.help or ""):
-            return action.help
+        if default is None or default is False or default is argparse.SUPPRESS or "default" in (action.help or ""):
+            return action.help  # no default, or one the help states itself
         return super()._get_help_string(action)
 
 
@@ -51,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        status = args.run(args)
+        status = args.handler(args)
     except (UsageError, MapError, CurriculumError, ParamsFileError, OutputPathError, ValueError) as error:
         print(f"igrl {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE

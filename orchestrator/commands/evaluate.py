@@ -26,7 +26,7 @@ def add_parsers(sub, formatter) -> None:
     add_seed(p, "seed of the series' worlds")
     add_memory_limit(p)
     add_rules_arguments(p)
-    p.set_defaults(run=evaluate_command)
+    p.set_defaults(handler=evaluate_command)
 
 
 def evaluate_command(args: argparse.Namespace) -> int:

@@ -27,12 +27,12 @@ def add_parsers(sub, formatter) -> None:
                    help="run seed: the tick plays world 0 of it (the seed decides move and fusion orders)")
     p.add_argument("--json", action="store_true", help="machine-readable output (docs/cli.md)")
     add_rules_arguments(p)
-    p.set_defaults(run=step)
+    p.set_defaults(handler=step)
 
     p = sub.add_parser("perceive", formatter_class=formatter, help="each agent's perception of a map")
     p.add_argument("map", help="map file, or - for standard input")
     p.add_argument("--json", action="store_true", help="machine-readable output (docs/cli.md)")
-    p.set_defaults(run=perceive_map)
+    p.set_defaults(handler=perceive_map)
 
 
 def step(args: argparse.Namespace) -> None:

@@ -27,11 +27,11 @@ from ..checks import UsageError
 def add_parsers(sub, formatter) -> None:
     p = sub.add_parser("world", formatter_class=formatter, help="the world service alone (python -m world_service)")
     world_command.add_arguments(p)
-    p.set_defaults(run=world_command.run)
+    p.set_defaults(handler=world_command.run)
 
     p = sub.add_parser("worker", formatter_class=formatter, help="one agent worker (python -m agent_worker)")
     worker_command.add_arguments(p)
-    p.set_defaults(run=worker_command.run)
+    p.set_defaults(handler=worker_command.run)
 
     p = sub.add_parser("attach", formatter_class=formatter,
                        help="one more agent into a run that is going, in this process")
@@ -39,7 +39,7 @@ def add_parsers(sub, formatter) -> None:
     worker_command.add_arguments(p, with_run=False)
     p.add_argument("--copy-from", type=int_in(0), metavar="AGENT",
                    help="start from the current table of this live agent of the run")
-    p.set_defaults(run=attach)
+    p.set_defaults(handler=attach)
 
     p = sub.add_parser("watch", formatter_class=formatter, help="a run live: metrics, events and the grid")
     p.add_argument("run_id", metavar="RUN", type=run_id, help="the run's id")
@@ -48,7 +48,7 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--grid", action="store_true", help="also show the grid (switches the world's view stream on)")
     p.add_argument("--seconds", type=float_in(0.1, 1e7), default=None, help="stop after this long (default: Ctrl-C)")
     p.add_argument("--once", action="store_true", help="print the next metrics and exit")
-    p.set_defaults(run=watch)
+    p.set_defaults(handler=watch)
 
 
 def attach(args: argparse.Namespace) -> int:

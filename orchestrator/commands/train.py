@@ -53,7 +53,7 @@ def add_parsers(sub, formatter) -> None:
                    help=f"independent worlds learning side by side (default {DEFAULT_BATCH})")
     p.add_argument("--replica", type=int_in(0), metavar="B",
                    help="play world B of the run seed alone (the same as world B of a batch)")
-    p.set_defaults(run=train)
+    p.set_defaults(handler=train)
 
     p = sub.add_parser("run", formatter_class=formatter,
                        help="learn with a world service and one worker process per agent, over zenoh")
@@ -70,7 +70,7 @@ def add_parsers(sub, formatter) -> None:
     group.add_argument("--run-dir", help="logs and the workers' checkpoints (default: beside --out, OUT.run/)")
     group.add_argument("--world", type=int_in(0), default=0, help="which world of the run seed to play")
     group.add_argument("--view", action="store_true", help="the world publishes the whole grid (igrl watch)")
-    p.set_defaults(run=run)
+    p.set_defaults(handler=run)
 
 
 def add_job_options(p: argparse.ArgumentParser) -> None:

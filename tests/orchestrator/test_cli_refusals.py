@@ -120,6 +120,19 @@ CASES = [
      ["zero-agents.toml:1: experiment 1", "'agents' must be an integer >= 1"]),
     ("curriculum-missing", ("train", "--curriculum", "nothere", "--out", "p.npz"), ["nothere: no such curriculum"]),
     ("curriculum-is-a-directory", ("train", "--curriculum", "dir", "--out", "p.npz"), ["dir: is a directory"]),
+    # the services by hand
+    ("world-cubes-do-not-fit", ("world", "--cubes", "100", "--width", "5", "--height", "5"),
+     ["100 cubes do not fit the inner cells of 5x5"]),
+    ("world-bad-endpoint", ("world", "--listen", "foo"), ["--listen", "PROTOCOL/HOST:PORT"]),
+    ("worker-bad-colour", ("worker", "--colour", "red"), ["--colour", "yellow or blue, got 'red'"]),
+    ("worker-random-bytes", ("worker", "--colour", "yellow", "--params", "random.npz"),
+     ["random.npz: not an igrl parameter file"]),
+    ("worker-unknown-learner", ("worker", "--colour", "blue", "--learner", "sarsa"), ["unknown learner 'sarsa'"]),
+    ("worker-checkpoint-on-proc", ("worker", "--colour", "blue", "--checkpoint", "/proc/x/{agent}.npz"),
+     ["--checkpoint /proc/x/0.npz"]),
+    ("attach-two-starts", ("attach", "main", "--colour", "yellow", "--params", "yellow.npz", "--copy-from", "0"),
+     ["--params", "--copy-from"]),
+    ("watch-bad-run-id", ("watch", "a b"), ["RUN", "a run id is"]),
     # sizes
     ("evaluate-10-million-series", ("evaluate", "--random", "--series", "10000000", "--ticks", "10"),
      ["GB", "10,000,000 worlds", "lower --series", "--max-memory"]),
@@ -203,3 +216,30 @@ def test_a_mistake_is_refused_clearly_before_any_work(name, args, says, request,
 
 def test_every_subprocess_case_is_a_case():
     assert AS_SUBPROCESS <= {c[0] for c in CASES}
+
+
+def test_help_shows_every_default():
+    """Every option with a default says it in --help (0 included, which is falsy), once."""
+    from orchestrator.cli import build_parser
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    for name, sub in commands.items():
+        formatter = sub._get_formatter()
+        for action in sub._actions:
+            if action.option_strings and action.default not in (None, False, "==SUPPRESS==") and action.help:
+                text = formatter._expand_help(action)
+                assert text.count("default") == 1, f"igrl {name} --help, {action.option_strings[0]}: {text!r}"
+    train = " ".join(commands["train"].format_help().split())
+    assert "(default: 0)" in train and "(default 32)" in train
+
+
+def test_an_option_named_like_the_dispatch_does_not_replace_it(monkeypatch):
+    """igrl world --run RUN and igrl worker --run RUN: the run id is not taken for the command."""
+    from orchestrator import cli
+    from world_service import command as world_command
+
+    seen = {}
+    monkeypatch.setattr(world_command, "run_world", lambda config: seen.setdefault("run", config.run) and 0)
+    assert cli.main(["world", "--run", "r7", "--listen", "tcp/127.0.0.1:0"]) == 0
+    assert seen == {"run": "r7"}
