@@ -191,3 +191,24 @@ def test_outputs_follow_the_umask(tmp_path, umask):
     finally:
         os.umask(previous)
     assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
+    out = tmp_path / "p.npz"
+    cmd = [str(IGRL), "train", "--ticks", "5000", "--try-ticks", "500", "--size", "5", "--batch", "1",
+           "--checkpoint-every", "500", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    due = time.monotonic() + 60
+    while not out.exists():
+        assert time.monotonic() < due and proc.poll() is None, "no checkpoint"
+        time.sleep(0.01)
+    time.sleep(0.05)  # into the next try, which lasts far longer than the two signals' gap
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in stderr, stderr
+    assert stderr.strip().splitlines()[-1] == (f"igrl train: stopped at once; the last checkpoint is in {out} "
+                                               f"(continue with --resume {out})")
+    checkpoint = load(out)
+    assert checkpoint.meta["complete"] is False and checkpoint.meta["ticks"] % 500 == 0

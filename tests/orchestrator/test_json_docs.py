@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from agent_worker.params import load
+from protocol.seeds import world_seed
 from protocol.session import free_loopback_endpoint
 from tests.orchestrator.igrl_process import igrl
 
@@ -178,9 +179,12 @@ def test_evaluate_random_and_one_series(files):
 def test_run_over_zenoh(files):
     tmp, _, _ = files
     summary = run_json("run", "--ticks", 100, "--try-ticks", 50, "--size", 5, "--out", tmp / "r.npz",
-                       "--listen", free_loopback_endpoint(), "--run-id", "jsondocs", "--quiet")
+                       "--listen", free_loopback_endpoint(), "--run-id", "jsondocs", "--quiet", "--seed", 5,
+                       "--world", 2)
     check_against_docs(summary, "igrl run --json")
     assert summary["runtime"] == "zenoh" and summary["ticks"] == 100
+    # The multi-process mode derives world seeds as the batch does.
+    assert summary["world_seeds"] == [world_seed(5, 2)] and summary["first_world"] == 2
 
 
 def test_the_checker_finds_what_it_is_for(files):
