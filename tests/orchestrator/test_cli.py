@@ -34,11 +34,16 @@ def test_step_prints_the_map_after_the_tick_and_the_rewards(one_push):
     assert out in ([".Y....", ".ybB..", "......", "rewards: 0 0"], ["Y.....", ".ybB..", "......", "rewards: 0 0"])
 
 
-def test_step_is_deterministic_for_a_seed(tmp_path):
+def test_step_is_deterministic_for_a_seed(tmp_path, capsys):
+    from orchestrator.cli import main
+
     path = tmp_path / "m.map"
     path.write_text("...\nY.B\n...\n")
-    runs = {igrl("step", path, "--actions", "E,W", "--seed", s).stdout for s in range(12)}
-    assert len(runs) == 2  # the move order decides; both orders occur over seeds
+    runs = set()
+    for seed in range(32):  # in this process: the same code, without 32 interpreters' start
+        assert main(["step", str(path), "--actions", "E,W", "--seed", str(seed)]) == 0
+        runs.add(capsys.readouterr().out)
+    assert len(runs) == 2  # the move order decides; one order alone over 32 seeds has odds 2**-31
     assert igrl("step", path, "--actions", "E,W", "--seed", 4).stdout == igrl(
         "step", path, "--actions", "E,W", "--seed", 4).stdout
 
