@@ -188,9 +188,11 @@ def test_outputs_follow_the_umask(tmp_path, umask):
     previous = os.umask(umask)
     try:
         params.write_atomically(tmp_path / "a.json", "{}\n")
+        params.save(tmp_path / "p.npz", params.PolicyTables(np.zeros((1, 1, 256, 4)), [0]))
     finally:
         os.umask(previous)
-    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o666 & ~umask
+    for name in ("a.json", "p.npz"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask
 
 
 def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
@@ -212,3 +214,24 @@ def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
                                                f"(continue with --resume {out})")
     checkpoint = load(out)
     assert checkpoint.meta["complete"] is False and checkpoint.meta["ticks"] % 500 == 0
+
+
+def test_a_curve_file_that_cannot_be_written_at_the_end_costs_neither_params_nor_summary(tmp_path, monkeypatch,
+                                                                                       capsys):
+    out, curve = tmp_path / "p.npz", tmp_path / "curve.json"
+    real_write = params.write_atomically
+
+    def full_disk(path, content):
+        if Path(path) == curve:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        real_write(path, content)
+
+    monkeypatch.setattr("orchestrator.commands.train.write_atomically", full_disk)
+    status = cli.main(["train", "--ticks", "200", "--try-ticks", "20", "--size", "5", "--window", "100", "--quiet",
+                       "--out", str(out), "--curve-out", str(curve), "--json"])
+    captured = capsys.readouterr()
+    assert status == 1
+    assert captured.err.strip() == (f"igrl train: error: --curve-out {curve}: cannot be written: No space left on "
+                                    f"device; the parameters are in {out}")
+    assert json.loads(captured.out)["ticks"] == 200 and load(out).meta["complete"] is True
+    assert not curve.exists()
