@@ -30,22 +30,32 @@ def check_grid(width: int, height: int, where: str) -> None:
                          f"cells a side and {MAX_GRID_CELLS:,} cells in all")
 
 
-def memory_needed(worlds: int, agents: int, width: int, height: int, learning: bool, ticks_held: int = 0) -> int:
-    """Bytes a batch needs, about: the agents' tables (OLPOMDP keeps three numbers per
-    entry), the grids and per-agent arrays of the engine, perception's pairwise offsets
-    (agents x agents per world), its offset tables (four entries per pair of cells'
-    offset, shared by the worlds) and `ticks_held` ticks of fusion counts per world (a try's)."""
-    entries = N_REDUCED_OBSERVATIONS * N_ACTIONS * 8 * (3 if learning else 1)
+LEARNING_TABLES = 6
+"""Copies of a (256, 4) table an OLPOMDP agent costs while training: theta, A and B of its
+lazy trace, the copy it starts from, and the copies read and stacked to save it."""
+FIXED_TABLES = 2
+"""Copies a fixed (frozen) agent costs in evaluate: its replica's table and its learner's."""
+
+
+def memory_needed(worlds: int, agents: int, width: int, height: int, tables: int, ticks_held: int = 0) -> int:
+    """Bytes a batch needs, about: `tables` copies of each agent's table (LEARNING_TABLES,
+    FIXED_TABLES, or 0 for uniform random agents), 3 KB per world and 400 bytes per agent and
+    world of the engine's and perception's arrays, the grids, perception's pairwise offsets
+    (agents x agents per world), its offset tables (shared by the worlds) and `ticks_held`
+    ticks of fusion counts per world (a try's).  Measured peaks (10x10 or 8x8, 2 agents):
+    evaluate --random 3.5 KB per world, evaluate --params 35 KB, train 83 KB; this gives
+    4.6, 37 and 104 KB."""
+    entries = N_REDUCED_OBSERVATIONS * N_ACTIONS * 8 * tables
     grid = (width + 2) * (height + 2) * 5  # the grid (int32) and the cube-blocked mask (bool)
     pairs = agents * max(agents, 1) * 8 * 3
     offsets = (2 * width + 3) * (2 * height + 3) * 25
-    return worlds * (agents * (entries + 400) + pairs + grid + 8 * ticks_held) + offsets
+    return worlds * (3072 + agents * (entries + 400) + pairs + grid + 8 * ticks_held) + offsets
 
 
-def check_memory(worlds: int, agents: int, width: int, height: int, learning: bool, limit_gb: float,
+def check_memory(worlds: int, agents: int, width: int, height: int, tables: int, limit_gb: float,
                  lower: str, ticks_held: int = 0) -> None:
     """Refuse a run whose estimate passes the limit, saying which options lower it."""
-    need = memory_needed(worlds, agents, width, height, learning, ticks_held)
+    need = memory_needed(worlds, agents, width, height, tables, ticks_held)
     if need > limit_gb * 2**30:
         raise UsageError(f"this needs about {need / 2**30:.1f} GB ({worlds:,} worlds x {agents} agents, "
                          f"{width}x{height}), more than the limit of {limit_gb:g} GB; lower {lower}, "

@@ -8,7 +8,7 @@ from agent_worker import params
 from protocol.arguments import int_in
 from world_service.rules import alternating_colours
 
-from ..checks import UsageError, check_memory
+from ..checks import FIXED_TABLES, UsageError, check_memory
 from ..evaluation import Population, evaluate
 from ..progress import Progress
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
@@ -37,7 +37,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
         population = Population(width, height, args.agents, args.cubes, args.series, args.seed, rules_from(args))
     except ValueError as error:
         raise UsageError(f"--agents {args.agents} --cubes {args.cubes}: {error}") from None
-    check_memory(args.series, args.agents, width, height, False, args.max_memory,
+    check_memory(args.series, args.agents, width, height, 0 if args.random else FIXED_TABLES, args.max_memory,
                  "--series, --agents or the grid")
     tables = None if args.random else params.load(args.params)
     if tables is not None:

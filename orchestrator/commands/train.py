@@ -32,7 +32,7 @@ from protocol.arguments import endpoint, float_in, int_in, run_id
 from protocol.session import DEFAULT_ENDPOINT, free_loopback_endpoint
 from world_service.rules import fits
 
-from ..checks import UsageError, check_grid, check_memory, check_output, finite_json
+from ..checks import LEARNING_TABLES, UsageError, check_grid, check_memory, check_output, finite_json
 from ..curriculum import Curriculum, load_curriculum, random_placement
 from ..inprocess import InProcessRuntime
 from ..progress import Progress
@@ -164,7 +164,7 @@ def config_from(args: argparse.Namespace, batch: int, first_world: int) -> RunCo
     width = max(e.width for e in curriculum.experiments)
     height = max(e.height for e in curriculum.experiments)
     longest_try = max(e.ticks for e in curriculum.experiments)
-    check_memory(batch, agents, width, height, True, args.max_memory, "--batch (or the agents, the grid or "
+    check_memory(batch, agents, width, height, LEARNING_TABLES, args.max_memory, "--batch (or the agents, the grid or "
                  "the ticks per try)", longest_try)
     start = params.load(args.start) if args.start else None
     if start is not None:
