@@ -163,15 +163,18 @@ def check_output(path: str | None, option: str) -> Path | None:
     except (FileExistsError, NotADirectoryError):
         raise OutputPathError(f"{option} {path}: {_first_file(parent)} is a file, not a directory") from None
     except OSError as error:
-        raise OutputPathError(f"{option} {path}: cannot create the directory {parent}: {error.strerror}") from None
+        raise OutputPathError(f"{option} {path}: cannot create the directory {parent}: {error.strerror}; "
+                              "give a path in a directory you can write") from None
     try:
         fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=parent)
         os.close(fd)
         os.unlink(probe)
     except OSError as error:
-        raise OutputPathError(f"{option} {path}: cannot write in {parent}: {error.strerror}") from None
+        raise OutputPathError(f"{option} {path}: cannot write in {parent}: {error.strerror}; "
+                              "give a path in a directory you can write") from None
     if target.exists() and not os.access(target, os.W_OK):
-        raise OutputPathError(f"{option} {path}: exists and is not writable")
+        raise OutputPathError(f"{option} {path}: exists and is not writable; give another name, or make it "
+                              "writable")
     return target
 
 
