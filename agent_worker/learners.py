@@ -132,6 +132,12 @@ class TabularPolicy:
             raise ValueError(f"observations must lie in 0..{self.n_obs - 1}")
         return observations
 
+    def probabilities(self, observations) -> np.ndarray:
+        """pi(s, .) for each agent's observation, as `act` would draw from (for inspection)."""
+        preferences = self.theta.reshape(-1, self.n_actions)[self._row0 + self.checked(observations)] * self._scale
+        e = np.exp(preferences - preferences.max(axis=1, keepdims=True))
+        return e / e.sum(axis=1, keepdims=True)
+
     def begin_try(self, tick: int) -> None:
         self._kernel.begin_try(tick)
 

@@ -31,7 +31,7 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--betas", default="0.5,0.8,0.9,0.95", help="tune: OLPOMDP trace decays")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(run=experiment)
+    p.set_defaults(handler=experiment)
 
 
 def seeds_of(text: str) -> list[int]:

@@ -27,16 +27,17 @@ def add_parsers(sub, formatter) -> None:
                    help="run seed: the tick plays world 0 of it (the seed decides move and fusion orders)")
     p.add_argument("--json", action="store_true", help="machine-readable output (docs/cli.md)")
     add_rules_arguments(p)
-    p.set_defaults(run=step)
+    p.set_defaults(handler=step)
 
     p = sub.add_parser("perceive", formatter_class=formatter, help="each agent's perception of a map")
     p.add_argument("map", help="map file, or - for standard input")
     p.add_argument("--json", action="store_true", help="machine-readable output (docs/cli.md)")
-    p.set_defaults(run=perceive_map)
+    p.set_defaults(handler=perceive_map)
 
 
 def step(args: argparse.Namespace) -> None:
-    world = CubeWorld.from_map(read_map(args.map), [world_seed(args.seed)], rules_from(args))
+    seed = world_seed(args.seed)
+    world = CubeWorld.from_map(read_map(args.map), [seed], rules_from(args))
     try:
         actions = [parse_action(a) for a in args.actions.split(",")] if args.actions else []
     except ValueError as error:
@@ -46,7 +47,8 @@ def step(args: argparse.Namespace) -> None:
     result = world.step(np.array([actions]))
     rewards = result.rewards[0].tolist()
     text = render_map(world.snapshot()) + "rewards: " + " ".join(f"{r:g}" for r in rewards)
-    emit(args, {"map": render_map(world.snapshot()), "rewards": rewards, "fusions": int(result.fusions[0])}, text)
+    emit(args, {"map": render_map(world.snapshot()), "rewards": rewards, "fusions": int(result.fusions[0]),
+                "seed": args.seed, "world_seed": seed}, text)
 
 
 def perceive_map(args: argparse.Namespace) -> None:
