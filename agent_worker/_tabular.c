@@ -189,6 +189,8 @@ static void renew(Tabular *t, Py_ssize_t i, int64_t tick, double w)
 
 /* ------------------------------------------------------------------ the loop */
 
+static void draw(Tabular *t, int64_t tick);
+
 PyDoc_STRVAR(act_doc, "act(observations, tick)\n--\n\n"
                       "Draw every agent's action into the bound `actions` array (and `pi`, `obs`); "
                       "observations (N,) int64 in 0..n_obs-1, refused before anything changes.");
@@ -217,9 +219,79 @@ static PyObject *tabular_act(Tabular *t, PyObject *const *args, Py_ssize_t nargs
             PyErr_Format(PyExc_ValueError, "observations must lie in 0..%zd", t->n_obs - 1);
             return NULL;
         }
-    int64_t *obs = BUF(t, V_OBS, int64_t), *actions = BUF(t, V_ACTIONS, int64_t);
-    memcpy(obs, in, (size_t)t->N * 8);
+    memcpy(BUF(t, V_OBS, int64_t), in, (size_t)t->N * 8);
     PyBuffer_Release(&vo);
+    draw(t, tick);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(act_raw_doc, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)\n--\n\n"
+                          "act() on raw observations (N,) int64 in 0..len(reduced_of_raw)-1: each is "
+                          "reduced by the tables (agent_worker.symmetry), the action drawn in the turned "
+                          "frame (kept in `actions` for observe), and `out` (N,) int64 gets it turned back, "
+                          "(a' + k) mod n_actions.");
+
+static PyObject *tabular_act_raw(Tabular *t, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)");
+        return NULL;
+    }
+    int64_t tick = PyLong_AsLongLong(args[1]);
+    if (tick == -1 && PyErr_Occurred())
+        return NULL;
+    Py_buffer vo, vr, vk, vw;
+    if (PyObject_GetBuffer(args[4], &vw, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) < 0)
+        return NULL;
+    if (PyObject_GetBuffer(args[0], &vo, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyBuffer_Release(&vw);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[2], &vr, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyBuffer_Release(&vo);
+        PyBuffer_Release(&vw);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[3], &vk, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyBuffer_Release(&vo);
+        PyBuffer_Release(&vr);
+        PyBuffer_Release(&vw);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Py_ssize_t n_raw = vr.len / 8;
+    if (!format_is(&vo, 'i', 8) || vo.len != t->N * 8 || !format_is(&vr, 'i', 8) || !format_is(&vk, 'i', 8) ||
+        vk.len != vr.len || !format_is(&vw, 'i', 8) || vw.len != t->N * 8) {
+        PyErr_Format(PyExc_ValueError, "expected %zd raw observations and two int64 tables of one size", t->N);
+        goto done;
+    }
+    const int64_t *raw = vo.buf, *reduced = vr.buf, *turns = vk.buf;
+    int64_t *obs = BUF(t, V_OBS, int64_t), *actions = BUF(t, V_ACTIONS, int64_t), *out = vw.buf;
+    for (Py_ssize_t i = 0; i < t->N; i++)
+        if ((uint64_t)raw[i] >= (uint64_t)n_raw || (uint64_t)reduced[raw[i]] >= (uint64_t)t->n_obs) {
+            PyErr_Format(PyExc_ValueError, "raw observations must lie in 0..%zd", n_raw - 1);
+            goto done;
+        }
+    for (Py_ssize_t i = 0; i < t->N; i++)
+        obs[i] = reduced[raw[i]];
+    draw(t, tick);
+    for (Py_ssize_t i = 0; i < t->N; i++)
+        out[i] = (actions[i] + turns[raw[i]]) % t->n_act;
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    PyBuffer_Release(&vo);
+    PyBuffer_Release(&vr);
+    PyBuffer_Release(&vk);
+    PyBuffer_Release(&vw);
+    return result;
+}
+
+/* Draw every agent's action for the observations in the bound `obs`. */
+static void draw(Tabular *t, int64_t tick)
+{
+    const int64_t *obs = BUF(t, V_OBS, int64_t);
+    int64_t *actions = BUF(t, V_ACTIONS, int64_t);
     double *table = BUF(t, V_TABLE, double), *pi = BUF(t, V_PI, double), *w = BUF(t, V_W, double);
     const double *e = BUF(t, V_E, double), *powers = BUF(t, V_POWERS, double);
     const int64_t *epoch = BUF(t, V_EPOCH, int64_t);
@@ -273,7 +345,6 @@ static PyObject *tabular_act(Tabular *t, PyObject *const *args, Py_ssize_t nargs
         }
         actions[i] = action;
     }
-    Py_RETURN_NONE;
 }
 
 PyDoc_STRVAR(observe_doc, "observe(rewards)\n--\n\n"
@@ -361,6 +432,7 @@ static PyObject *tabular_begin_try(Tabular *t, PyObject *arg)
 
 static PyMethodDef tabular_methods[] = {
     {"act", (PyCFunction)(void (*)(void))tabular_act, METH_FASTCALL, act_doc},
+    {"act_raw", (PyCFunction)(void (*)(void))tabular_act_raw, METH_FASTCALL, act_raw_doc},
     {"observe", (PyCFunction)tabular_observe, METH_O, observe_doc},
     {"begin_try", (PyCFunction)tabular_begin_try, METH_O, begin_try_doc},
     {NULL, NULL, 0, NULL},

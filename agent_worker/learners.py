@@ -148,6 +148,17 @@ class TabularPolicy:
         self._kernel.act(observations, tick)
         return self._actions.copy()
 
+    def act_raw(self, raw: np.ndarray, tick: int, reduced_of_raw: np.ndarray, turns_of_raw: np.ndarray) -> np.ndarray:
+        """World actions for raw observations: each reduced by the tables, acted on in the turned
+        frame and turned back, `(act(reduced_of_raw[raw]) + turns_of_raw[raw]) % n_actions`, in
+        one compiled call (the agent-side step's fast path; `agent_worker.step`)."""
+        raw = np.ascontiguousarray(raw, dtype=np.int64)
+        if raw.shape != (self.n,):
+            raise ValueError(f"expected {self.n} observations, got shape {raw.shape}")
+        actions = np.empty(self.n, dtype=np.int64)
+        self._kernel.act_raw(raw, tick, reduced_of_raw, turns_of_raw, actions)
+        return actions
+
     def observe(self, rewards: np.ndarray) -> None:
         self._kernel.observe(np.ascontiguousarray(rewards, dtype=np.float64))
 

@@ -49,6 +49,12 @@ class QLearning(TabularPolicy):
             self._update(np.take(self._table, self._row0 + observations, axis=0).max(axis=1))
         return super().act(observations, tick)  # draws from the updated table, softmax(Q / temperature)
 
+    def act_raw(self, raw, tick, reduced_of_raw, turns_of_raw) -> np.ndarray:
+        raw = np.asarray(raw, dtype=np.int64)
+        if raw.size and (raw.min() < 0 or raw.max() >= len(reduced_of_raw)):
+            raise ValueError(f"raw observations must lie in 0..{len(reduced_of_raw) - 1}")
+        return (self.act(reduced_of_raw[raw], tick) + turns_of_raw[raw]) % self.n_actions
+
     def observe(self, rewards: np.ndarray) -> None:
         self._pending = (self._row0 + self._obs, self._actions.copy())
         self._rewards = np.asarray(rewards, dtype=np.float64)

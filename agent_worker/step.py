@@ -12,8 +12,9 @@ A reward is observed only if this step acted before (a joining agent's first rew
 nothing of its own).  The symmetry reduction belongs here, not to the world: a learner whose
 `observation` is "reduced" gets the 256 reduced observations and its action is turned back
 into the world's frame; one that wants "raw" gets the raw index and answers in the world's
-frame.  Everything is batched over the learner's N rows (one per world in-process, one in
-a worker).
+frame.  A learner with `act_raw` (igrl's compiled ones) takes the reduction's tables and
+does all of it in one call; the result is the same (tests/agent_worker/test_step.py).
+Everything is batched over the learner's N rows (one per world in-process, one in a worker).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .learners import Learner
-from .symmetry import reduce, world_action
+from .symmetry import REDUCED_OF_RAW, TURNS_OF_RAW, reduce, world_action
 
 
 class AgentStep:
@@ -31,17 +32,20 @@ class AgentStep:
                              "expected 'reduced' or 'raw'")
         self.learner = learner
         self.acted = False  # an action is waiting for its reward
+        self._act_raw = getattr(learner, "act_raw", None)
 
     def __call__(self, raw: np.ndarray, reward: np.ndarray, new_try: bool, tick: int) -> np.ndarray:
         """World actions (N,) for raw perceptions (N,), after observing `reward` (N,)."""
         self.finish(reward)
         if new_try:
             self.learner.begin_try(tick)
-        if self.learner.observation == "reduced":
+        if self.learner.observation == "raw":
+            actions = self.learner.act(np.asarray(raw), tick)
+        elif self._act_raw is not None:  # the learner applies the reduction's tables itself
+            actions = self._act_raw(raw, tick, REDUCED_OF_RAW, TURNS_OF_RAW)
+        else:
             reduced, turns = reduce(raw)
             actions = world_action(self.learner.act(reduced, tick), turns)
-        else:
-            actions = self.learner.act(np.asarray(raw), tick)
         self.acted = True
         return actions
 

@@ -90,6 +90,7 @@ class Worker:
             Path(str(config.checkpoint).replace("{agent}", str(self.agent)))
         params = None if config.params is None else np.asarray(config.params, dtype=np.float64)[None]
         self.step = AgentStep(make_learner(config.learner, 1, self.welcome.world_seed, self.agent, params))
+        self._raw, self._reward = np.zeros(1, dtype=np.int64), np.zeros(1)
         s, agent = session, self.agent
         self._declared = [
             s.declare_subscriber(self.keys.tick(agent), lambda x: self.inbox.put(("tick", x))),
@@ -155,12 +156,14 @@ class Worker:
         if isinstance(message, m.Stop):
             self.reason = f"stopped by the world: {message.reason}"
             return
-        reward = np.array([message.reward])
+        reward, raw = self._reward, self._raw  # one agent: arrays of one, reused every tick
+        reward[0] = message.reward
         if message.obs is None:
             self.step.finish(reward)
             action = None
         else:
-            action = int(self.step(np.array([message.obs]), reward, message.new_try, message.tick)[0])
+            raw[0] = message.obs
+            action = int(self.step(raw, reward, message.new_try, message.tick)[0])
             self.ticks += 1
         self.last_tick = message.tick
         self._actions.put(m.encode(m.Action(self.agent, message.tick, self.welcome.token, action)))

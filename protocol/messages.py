@@ -41,40 +41,55 @@ class ProtocolError(ValueError):
 # ------------------------------------------------------------------ field checks
 
 
-def _get(d: dict, name: str) -> Any:
-    if name not in d:
-        raise ProtocolError("field", f"missing field {name!r}")
-    return d[name]
+_MISSING = object()
 
+
+def _get(d: dict, name: str) -> Any:
+    value = d.get(name, _MISSING)
+    if value is _MISSING:
+        raise ProtocolError("field", f"missing field {name!r}")
+    return value
+
+
+# The checks test `type(value) is ...`: msgpack gives exact ints, floats, strs and bools, and a
+# bool is not an int here.  They are on the hot path of every tick, hence terse.
 
 def _int(d: dict, name: str, low: int, high: int) -> int:
-    value = _get(d, name)
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+    value = d.get(name, _MISSING)
+    if type(value) is not int or not low <= value <= high:
+        _get(d, name)
         raise ProtocolError("field", f"{name!r} must be an integer in {low}..{high}, got {value!r}")
     return value
 
 
 def _optional_int(d: dict, name: str, low: int, high: int) -> int | None:
-    return None if _get(d, name) is None else _int(d, name, low, high)
+    value = d.get(name, _MISSING)
+    return None if value is None else _int(d, name, low, high)
 
 
 def _float(d: dict, name: str) -> float:
-    value = _get(d, name)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ProtocolError("field", f"{name!r} must be a finite number, got {value!r}")
-    return float(value)
+    value = d.get(name, _MISSING)
+    if type(value) is float:
+        if math.isfinite(value):
+            return value
+    elif type(value) is int:
+        return float(value)
+    _get(d, name)
+    raise ProtocolError("field", f"{name!r} must be a finite number, got {value!r}")
 
 
 def _bool(d: dict, name: str) -> bool:
-    value = _get(d, name)
-    if not isinstance(value, bool):
+    value = d.get(name, _MISSING)
+    if type(value) is not bool:
+        _get(d, name)
         raise ProtocolError("field", f"{name!r} must be true or false, got {value!r}")
     return value
 
 
 def _str(d: dict, name: str, longest: int = 256) -> str:
-    value = _get(d, name)
-    if not isinstance(value, str) or len(value) > longest:
+    value = d.get(name, _MISSING)
+    if type(value) is not str or len(value) > longest:
+        _get(d, name)
         raise ProtocolError("field", f"{name!r} must be a string of at most {longest} characters")
     return value
 
@@ -96,7 +111,7 @@ def _bytes(d: dict, name: str) -> bytes:
 def _ints(d: dict, name: str, low: int, high: int, longest: int) -> list[int]:
     value = _get(d, name)
     if not isinstance(value, list) or len(value) > longest or not all(
-            isinstance(v, int) and not isinstance(v, bool) and low <= v <= high for v in value):
+            type(v) is int and low <= v <= high for v in value):
         raise ProtocolError("field", f"{name!r} must be a list of at most {longest} integers in {low}..{high}")
     return value
 
@@ -111,7 +126,7 @@ I63 = 2**63 - 1
 _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Message:
     TYPE: ClassVar[str] = ""
 
@@ -128,7 +143,7 @@ class Message:
         return {name: getattr(self, name) for name in names}
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class JoinRequest(Message):
     """worker -> world (query on world/join): an agent asks to join."""
 
@@ -142,7 +157,7 @@ class JoinRequest(Message):
         return cls(_int(d, "colour", 0, 1), _str(d, "learner"), _str(d, "label"))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Welcome(Message):
     """world -> worker (reply to join): the agent's id, its token and what it needs to act."""
 
@@ -161,7 +176,7 @@ class Welcome(Message):
                    _int(d, "world_seed", 0, U64), _int(d, "tick", 0, I63), _table(d, "rules"))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Refused(Message):
     """world -> worker (reply to join): no place for the agent."""
 
@@ -173,7 +188,7 @@ class Refused(Message):
         return cls(_str(d, "reason", 1024))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Tick(Message):
     """world -> one agent (agent/<id>/tick): its raw perception of the state (None: no
     action wanted, only the reward), the reward of its last action, and whether a try begins."""
@@ -190,7 +205,7 @@ class Tick(Message):
                    _bool(d, "new_try"))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Action(Message):
     """agent -> world (agent/<id>/action): the answer to a tick (None answers a tick whose
     obs was None)."""
@@ -207,7 +222,7 @@ class Action(Message):
                    _optional_int(d, "action", 0, 3))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Leave(Message):
     """agent -> world (agent/<id>/action): the agent leaves; its cell is freed at the next tick."""
 
@@ -220,7 +235,7 @@ class Leave(Message):
         return cls(_int(d, "agent", 0, I63), _str(d, "token", 64))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Stop(Message):
     """world -> one agent (agent/<id>/tick): the agent is out of the world (detached, removed,
     or the world shuts down); the worker saves its parameters and exits."""
@@ -233,7 +248,7 @@ class Stop(Message):
         return cls(_str(d, "reason", 1024))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PolicyGet(Message):
     """anyone -> worker (query on agent/<id>/policy): send the current parameters."""
 
@@ -244,7 +259,7 @@ class PolicyGet(Message):
         return cls()
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PolicySet(Message):
     """orchestrator -> worker (query on agent/<id>/policy): replace the parameters."""
 
@@ -258,7 +273,7 @@ class PolicySet(Message):
         return cls(_ints(d, "shape", 1, 1 << 20, 2), _bytes(d, "params"), _table(d, "lineage"))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Policy(Message):
     """worker -> asker (reply on agent/<id>/policy): parameters as float64 little-endian of
     shape (n_obs, n_actions), row by row, with what made them."""
@@ -280,7 +295,7 @@ class Policy(Message):
 CONTROL_OPS = ("configure", "try", "flush", "status", "remove", "view", "shutdown")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Control(Message):
     """orchestrator -> world (query on world/control): one operation, `args` as docs/protocol.md says."""
 
@@ -296,7 +311,7 @@ class Control(Message):
         return cls(op, _table(d, "args"))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Done(Message):
     """world -> orchestrator (reply to control): the operation's result."""
 
@@ -309,7 +324,7 @@ class Done(Message):
         return cls(_str(d, "op", 32), _table(d, "result"))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Failed(Message):
     """any replier -> asker: the request was refused, and why."""
 
@@ -321,7 +336,7 @@ class Failed(Message):
         return cls(_str(d, "reason", 4096))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Metrics(Message):
     """world -> anyone (world/metrics)."""
 
@@ -341,7 +356,7 @@ class Metrics(Message):
                    _int(d, "agents", 0, I63), _table(d, "rejections"), _int(d, "missed", 0, I63), efficiency)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Event(Message):
     """world -> anyone (world/events): an agent attached, left or was detached."""
 
@@ -359,7 +374,7 @@ class Event(Message):
                    _str(d, "reason", 1024), _str(d, "label"))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class View(Message):
     """world -> anyone (world/view, opt-in): the whole grid in the map text format."""
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import sys
 
 import zenoh
 
@@ -54,8 +55,11 @@ def config(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[
 
 
 def open_session(listen=(), connect=()):
-    """A zenoh session (close it, or use it in a `with`)."""
+    """A zenoh session (close it, or use it in a `with`).  The interpreter's thread switch
+    interval drops to 0.5 ms: zenoh's callback thread hands messages over to the main thread,
+    and a main thread busy between two messages would otherwise make it wait up to 5 ms."""
     tune_environment()
+    sys.setswitchinterval(0.0005)
     return zenoh.open(config(listen, connect))
 
 

@@ -97,6 +97,8 @@ class WorldService:
         self.engine = CubeWorld(config.width, config.height, [self.world_seed], [],
                                 alternating_colours(config.cubes), config.rules)
         self.agents: dict[int, Agent] = {}
+        self._roster: list[Agent] = []  # the attached agents, by id
+        self._action_keys: dict[str, int] = {}  # their action keys, parsed once
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.rejections: Counter = Counter()
         self.fusions = 0
@@ -165,7 +167,7 @@ class WorldService:
             self._agent_message(payload, None, None)
 
     def _attached(self) -> list[Agent]:
-        return [a for a in self.agents.values() if a.attached]
+        return self._roster
 
     # ------------------------------------------------------------ joining and leaving
 
@@ -212,6 +214,8 @@ class WorldService:
                 return
             self.engine.add_agent(agent.colour)
             agent.attached, agent.new_try, agent.misses = True, True, 0
+            self._roster.append(agent)
+            self._action_keys[self.keys.action(agent.id)] = agent.id
             agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
             self._event("attached", agent)
 
@@ -240,6 +244,8 @@ class WorldService:
     def _drop(self, agent: Agent, kind: str, reason: str) -> None:
         del self.agents[agent.id]
         if agent.attached:
+            self._roster.remove(agent)
+            self._action_keys.pop(self.keys.action(agent.id), None)
             self.engine.remove_agent(agent.id)
             if kind != "left" and agent.publisher is not None:
                 agent.publisher.put(m.encode(m.Stop(reason)))
@@ -274,7 +280,9 @@ class WorldService:
         try:
             message = m.decode(_sample_payload(sample), m.Action, m.Leave)
             agent = self.agents.get(message.agent)
-            if self.keys.agent_of(sample.key_expr) != message.agent or agent is None or not agent.attached:
+            key = str(sample.key_expr)
+            if (self._action_keys.get(key) if key in self._action_keys else self.keys.agent_of(key)) != message.agent \
+                    or agent is None or not agent.attached:
                 raise m.ProtocolError("agent", f"agent {message.agent} on key {sample.key_expr} is not attached there")
             if not secrets.compare_digest(message.token, agent.token):
                 raise m.ProtocolError("token", f"wrong token for agent {message.agent}")
@@ -338,21 +346,23 @@ class WorldService:
 
     def _boundary(self) -> None:
         """Between ticks: agents that left go, agents that are ready come in."""
-        for agent_id, (kind, reason) in list(self._leaving.items()):
-            if agent_id in self.agents:
-                self._drop(self.agents[agent_id], kind, reason)
-        self._leaving.clear()
-        self._expire_pending()
-        self._attach_ready()
+        if self._leaving:
+            for agent_id, (kind, reason) in list(self._leaving.items()):
+                if agent_id in self.agents:
+                    self._drop(self.agents[agent_id], kind, reason)
+            self._leaving.clear()
+        if len(self._roster) != len(self.agents):  # welcomed agents not attached yet
+            self._expire_pending()
+            self._attach_ready()
 
     def _tick(self) -> int:
         self._boundary()
-        agents = [a for a in self._attached() if a.id not in self._leaving]
+        agents = [a for a in self._roster if a.id not in self._leaving] if self._leaving else self._roster
         tick = self.engine.tick
-        raw = perceive(self.engine).raw[0]
+        raw = perceive(self.engine).raw[0].tolist()
         answers = {}
         for agent in agents:
-            agent.publisher.put(m.encode(m.Tick(tick, int(raw[agent.id]), agent.owed, agent.new_try)))
+            agent.publisher.put(m.encode(m.Tick(tick, raw[agent.id], agent.owed, agent.new_try)))
             agent.owed, agent.new_try = 0.0, False
             answers[agent.id] = WAIT
         self._collect(tick, answers)
@@ -367,8 +377,9 @@ class WorldService:
                 actions[0, agent_id] = action
                 agent.misses = 0
         result = self.engine.step(actions)
-        for agent in self._attached():
-            agent.owed = float(result.rewards[0, agent.id])
+        rewards = result.rewards[0].tolist()
+        for agent in self._roster:
+            agent.owed = rewards[agent.id]
         fusions = int(result.fusions[0])
         self.fusions += fusions
         self._window.append(fusions)
