@@ -2,7 +2,9 @@
 
 Series r plays from a new random placement in world r of the run seed; its agents copy
 learned replica r mod R (R replicas in the tables), by colour.  Series that share a replica
-are not independent, so the interval is taken over the replicas' means when R < series.
+are not independent, so the interval is taken over the replicas' means when 1 < R < series;
+with one replica (a multi-process run's single world), over the series: the uncertainty of
+that one policy's efficiency, not of the learning that made it.
 """
 
 from __future__ import annotations
@@ -79,5 +81,6 @@ def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1
         if on_progress is not None and (tick + 1) % 100 == 0:
             on_progress(tick + 1)
     per_series = fusions * 1000.0 / ticks
-    groups = np.arange(population.series) % replicas
+    # One learned replica: the series measure that one policy, and their spread is its interval.
+    groups = np.arange(population.series) % replicas if replicas > 1 else np.arange(population.series)
     return Measure(grouped_interval(per_series, groups), population.series, replicas, per_series)

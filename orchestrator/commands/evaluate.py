@@ -54,7 +54,8 @@ def evaluate_command(args: argparse.Namespace) -> int:
     if args.random:
         grouped = "series independent"
     else:
-        grouped = (f"interval over the {measure.replicas} learned replicas (series r plays replica r mod "
+        grouped = ("one learned replica, interval over the series" if measure.replicas == 1 else
+                   f"interval over the {measure.replicas} learned replicas (series r plays replica r mod "
                    f"{measure.replicas})" if measure.replicas < args.series else "one learned replica per series")
     text = (f"{policy}: {args.agents} agents, {args.cubes} cubes, {width}x{height}, {args.series} series of "
             f"{args.ticks} ticks, {grouped}: {measure.efficiency} fusions per 1000 ticks (mean [95% CI])")
