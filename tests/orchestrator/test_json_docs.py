@@ -167,7 +167,8 @@ def test_train_its_curve_file_and_its_params(files, batch):
     check_against_docs(load(out).meta, "The parameter file's metadata")
     evaluated = run_json("evaluate", "--params", out, "--size", 6, "--series", 4, "--ticks", 20)
     check_against_docs(evaluated, "igrl evaluate --json")
-    assert evaluated["replicas"] == min(batch, 4) and evaluated["efficiency"]["n"] == min(batch, 4)
+    # The interval is over the replicas; with one replica, over the series that measure it.
+    assert evaluated["replicas"] == min(batch, 4) and evaluated["efficiency"]["n"] == (4 if batch == 1 else batch)
 
 
 def test_evaluate_random_and_one_series(files):
