@@ -36,8 +36,8 @@ except ImportError as error:  # pragma: no cover - only without a build
     raise ImportError("agent_worker._tabular, the compiled learners, is not built: run `pip install -e .` "
                       "(or `make test`)") from error
 
-DEFAULT_ALPHA = 0.3  # OLPOMDP's step size and trace decay, as tuned (docs/learner.md)
-DEFAULT_BETA = 0.8
+DEFAULT_ALPHA = 0.15  # OLPOMDP's step size and trace decay, as tuned (docs/results.md)
+DEFAULT_BETA = 0.85
 
 
 class Learner(Protocol):

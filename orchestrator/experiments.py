@@ -12,6 +12,7 @@ learning included); with one, over that seed's independent learned replicas.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -25,7 +26,7 @@ from world_service.rules import Rules
 from .curriculum import Curriculum, load_curriculum, random_placement
 from .evaluation import Population, evaluate
 from .stats import Interval, mean_interval
-from .training import DEFAULT_LEARNER, RunConfig, TrainResult, train_in_process
+from .training import DEFAULT_LEARNER, DEFAULT_TRY_TICKS, RunConfig, TrainResult, train_in_process
 
 AGENTS = (2, 4, 8, 16, 20)
 CUBES = (2, 4, 6, 8, 10)
@@ -54,7 +55,9 @@ class Scale:
     series: int
     series_ticks: int
     group_ticks: int
-    """Learning in each group on 10x10 (Table 2's third grid, Figures 3 and 4)."""
+    """Learning in each group on 10x10 before it is measured fixed (Table 2's third grid)."""
+    curve_ticks: int
+    """Learning in each group on 10x10 for its curve (Figures 3 and 4)."""
     group_batch: int
     cells: tuple[tuple[int, int], ...]
     groups: tuple[tuple[int, int], ...]
@@ -62,8 +65,9 @@ class Scale:
     """Ticks per point of a learning curve."""
 
 
-FULL = Scale(1, 140_000, 32, 100, 1000, 20_000, 16, tuple((a, c) for c in CUBES for a in AGENTS), GROUPS, 1000)
-QUICK = Scale(10, 4_000, 8, 20, 500, 2_000, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
+FULL = Scale(1, 140_000, 32, 100, 1000, 20_000, 100_000, 16, tuple((a, c) for c in CUBES for a in AGENTS), GROUPS,
+             1000)
+QUICK = Scale(10, 4_000, 8, 20, 500, 2_000, 2_000, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
 
 Progress = Callable[[str], None]
 
@@ -77,7 +81,7 @@ def paper_curriculum(scale: Scale) -> Curriculum:
     paper = load_curriculum("paper")
     scaled = Curriculum(tuple(replace(e, tries=max(1, e.tries // scale.curriculum_scale))
                               for e in paper.experiments), paper.source)
-    return scaled.then(100, scale.then_ticks // 100) if scale.then_ticks else scaled
+    return scaled.then(DEFAULT_TRY_TICKS, scale.then_ticks // DEFAULT_TRY_TICKS) if scale.then_ticks else scaled
 
 
 def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
@@ -88,10 +92,10 @@ def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
     return train_in_process(config)
 
 
-def learn_in_group(seed: int, scale: Scale, agents: int, cubes: int, start: PolicyTables | None,
+def learn_in_group(seed: int, scale: Scale, agents: int, cubes: int, start: PolicyTables | None, ticks: int,
                    rules: Rules = Rules()) -> TrainResult:
     """Learning in a group on 10x10 random placement, from scratch or from copies of `start`."""
-    curriculum = random_placement(10, 10, agents, cubes, 100, scale.group_ticks // 100)
+    curriculum = random_placement(10, 10, agents, cubes, DEFAULT_TRY_TICKS, ticks // DEFAULT_TRY_TICKS)
     config = RunConfig(curriculum, derived_seed(seed, 3, agents, cubes, start is not None), scale.group_batch,
                        rules=rules, window=scale.window, start=start)
     return train_in_process(config)
@@ -130,7 +134,7 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
             grids["random"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, None))
             grids["heuristic"].setdefault(cell, []).append(
                 measure(seed, scale, agents, cubes, None, LearnerSpec("heuristic")))
-            grown = learn_in_group(seed, scale, agents, cubes, learned).tables
+            grown = learn_in_group(seed, scale, agents, cubes, learned, scale.group_ticks).tables
             grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown))
     cells = []
     for grid, values in grids.items():
@@ -163,7 +167,9 @@ def fig2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
         config = RunConfig(incremental, derived_seed(seed, 4), scale.train_batch, window=scale.window)
         curves["incremental"].append(train_in_process(config).curve)
         progress(f"seed {seed}: 8x8 from scratch ({total} ticks)")
-        raw = RunConfig(random_placement(8, 8, 2, 2, 100, total // 100), derived_seed(seed, 4), scale.train_batch,
+        try_ticks = math.gcd(total, DEFAULT_TRY_TICKS)  # tries as long as the curriculum's last ones, if they fit
+        raw = RunConfig(random_placement(8, 8, 2, 2, try_ticks, total // try_ticks), derived_seed(seed, 4),
+                        scale.train_batch,
                         window=scale.window)
         curves["raw"].append(train_in_process(raw).curve)
     points = (_curve_points(curves["incremental"], "incremental", after=curriculum_ticks)
@@ -185,11 +191,11 @@ def groups(seeds: list[int], scale: Scale, cloned: bool, scratch: bool, progress
             for start, label in ((None, "scratch"), (learned, "cloned")):
                 if (label == "scratch" and not scratch) or (label == "cloned" and not cloned):
                     continue
-                progress(f"seed {seed}: {agents}a{cubes}c from {label} ({scale.group_ticks} ticks)")
-                curve = learn_in_group(seed, scale, agents, cubes, start).curve
+                progress(f"seed {seed}: {agents}a{cubes}c from {label} ({scale.curve_ticks} ticks)")
+                curve = learn_in_group(seed, scale, agents, cubes, start, scale.curve_ticks).curve
                 curves.setdefault(f"{agents}a{cubes}c {label}", []).append(curve)
     points = [p for label, cs in curves.items() for p in _curve_points(cs, label)]
-    return {"experiment": "groups", "points": points, "ticks": scale.group_ticks, "seeds": list(seeds)}
+    return {"experiment": "groups", "points": points, "ticks": scale.curve_ticks, "seeds": list(seeds)}
 
 
 # ---------------------------------------------------------------- tuning

@@ -34,6 +34,8 @@ from .runtime import Runtime
 from .stats import Interval, mean_interval
 
 DEFAULT_LEARNER = LearnerSpec("olpomdp", {"alpha": DEFAULT_ALPHA, "beta": DEFAULT_BETA})
+DEFAULT_TRY_TICKS = 1000
+"""Ticks per try of random placement: as long as a Table 2 series (tuned, docs/results.md)."""
 
 
 @dataclass(frozen=True)

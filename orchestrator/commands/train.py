@@ -36,7 +36,7 @@ from ..checks import LEARNING_TABLES, UsageError, check_grid, check_memory, chec
 from ..curriculum import Curriculum, load_curriculum, random_placement
 from ..inprocess import InProcessRuntime
 from ..progress import Progress
-from ..training import Interrupted, RunConfig, TrainResult, run_curriculum
+from ..training import DEFAULT_TRY_TICKS, Interrupted, RunConfig, TrainResult, run_curriculum
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
 
 EXIT_INTERRUPTED = 130
@@ -78,7 +78,9 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--then-ticks", type=int_in(0), default=0,
                    help="with --curriculum: ticks of random placement on its last grid afterwards")
     p.add_argument("--ticks", type=int_in(1), default=100_000, help="without --curriculum: ticks of learning")
-    p.add_argument("--try-ticks", type=int_in(1), default=100, help="ticks per try of random placement")
+    p.add_argument("--try-ticks", type=int_in(1),
+                   help=f"ticks per try of random placement (default {DEFAULT_TRY_TICKS}, or the whole run when it "
+                        "is shorter)")
     add_population(p, 8, 8)
     group = p.add_argument_group("learner")
     group.add_argument("--learner", default="olpomdp", help=f"learner name ({', '.join(available())})")
@@ -108,6 +110,8 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
 
 def curriculum_from(args: argparse.Namespace) -> Curriculum:
     width, height = grid_of(args)
+    if args.try_ticks is None:
+        args.try_ticks = min(DEFAULT_TRY_TICKS, args.then_ticks or args.ticks) or DEFAULT_TRY_TICKS
     if args.curriculum is None:
         if args.then_ticks:
             raise UsageError("--then-ticks goes with --curriculum; without one, give --ticks")

@@ -61,7 +61,7 @@ CASES = [
     ("ticks-negative", ("train", "--ticks", "-5", "--out", "p.npz"), ["--ticks", "at least 1, got -5"]),
     ("try-ticks-0", (*TRAIN, "--try-ticks", "0"), ["--try-ticks", "at least 1, got 0"]),
     ("try-ticks-negative", (*TRAIN, "--try-ticks", "-3"), ["--try-ticks", "at least 1, got -3"]),
-    ("ticks-not-whole-tries", ("train", "--ticks", "150", "--out", "p.npz"),
+    ("ticks-not-whole-tries", ("train", "--ticks", "150", "--try-ticks", "100", "--out", "p.npz"),
      ["--ticks 150", "whole number of tries of 100"]),
     ("agents-0", (*TRAIN, "--agents", "0"), ["--agents", "at least 1, got 0"]),
     ("cubes-negative", (*TRAIN, "--cubes", "-2"), ["--cubes", "at least 0, got -2"]),
