@@ -63,9 +63,11 @@ class Scale:
     groups: tuple[tuple[int, int], ...]
     window: int
     """Ticks per point of a learning curve."""
+    try_ticks: int = DEFAULT_TRY_TICKS
+    """Ticks per try of random placement (after the curriculum, in groups, from scratch)."""
 
 
-FULL = Scale(1, 140_000, 32, 100, 1000, 20_000, 100_000, 16, tuple((a, c) for c in CUBES for a in AGENTS), GROUPS,
+FULL = Scale(1, 140_000, 32, 100, 1000, 100_000, 100_000, 16, tuple((a, c) for c in CUBES for a in AGENTS), GROUPS,
              1000)
 QUICK = Scale(10, 4_000, 8, 20, 500, 2_000, 2_000, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
 
@@ -81,7 +83,7 @@ def paper_curriculum(scale: Scale) -> Curriculum:
     paper = load_curriculum("paper")
     scaled = Curriculum(tuple(replace(e, tries=max(1, e.tries // scale.curriculum_scale))
                               for e in paper.experiments), paper.source)
-    return scaled.then(DEFAULT_TRY_TICKS, scale.then_ticks // DEFAULT_TRY_TICKS) if scale.then_ticks else scaled
+    return scaled.then(scale.try_ticks, scale.then_ticks // scale.try_ticks) if scale.then_ticks else scaled
 
 
 def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
@@ -95,7 +97,7 @@ def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
 def learn_in_group(seed: int, scale: Scale, agents: int, cubes: int, start: PolicyTables | None, ticks: int,
                    rules: Rules = Rules()) -> TrainResult:
     """Learning in a group on 10x10 random placement, from scratch or from copies of `start`."""
-    curriculum = random_placement(10, 10, agents, cubes, DEFAULT_TRY_TICKS, ticks // DEFAULT_TRY_TICKS)
+    curriculum = random_placement(10, 10, agents, cubes, scale.try_ticks, ticks // scale.try_ticks)
     config = RunConfig(curriculum, derived_seed(seed, 3, agents, cubes, start is not None), scale.group_batch,
                        rules=rules, window=scale.window, start=start)
     return train_in_process(config)
@@ -167,7 +169,7 @@ def fig2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
         config = RunConfig(incremental, derived_seed(seed, 4), scale.train_batch, window=scale.window)
         curves["incremental"].append(train_in_process(config).curve)
         progress(f"seed {seed}: 8x8 from scratch ({total} ticks)")
-        try_ticks = math.gcd(total, DEFAULT_TRY_TICKS)  # tries as long as the curriculum's last ones, if they fit
+        try_ticks = math.gcd(total, scale.try_ticks)  # tries as long as the curriculum's last ones, if they fit
         raw = RunConfig(random_placement(8, 8, 2, 2, try_ticks, total // try_ticks), derived_seed(seed, 4),
                         scale.train_batch,
                         window=scale.window)

@@ -10,7 +10,10 @@ import json
 import shlex
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
+
+from protocol.arguments import int_in
 
 from .. import experiments as ex
 from ..checks import UsageError, check_output, finite_json
@@ -29,6 +32,8 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--out", help="folder to write (default runs/experiments/NAME, or NAME-quick)")
     p.add_argument("--alphas", default="0.1,0.3,1,3", help="tune: OLPOMDP step sizes")
     p.add_argument("--betas", default="0.5,0.8,0.9,0.95", help="tune: OLPOMDP trace decays")
+    p.add_argument("--try-ticks", type=int_in(1), help="ticks per try of random placement (default: the setting's, "
+                   "1000)")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=experiment)
@@ -67,6 +72,10 @@ def experiment(args: argparse.Namespace) -> int:
         return 0 if not missing else 1
     seeds = seeds_of(args.seeds)
     scale = ex.QUICK if args.quick else ex.FULL
+    if args.try_ticks is not None:
+        scale = replace(scale, try_ticks=args.try_ticks)
+        if scale.then_ticks % scale.try_ticks or scale.group_ticks % scale.try_ticks:
+            raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and {scale.group_ticks}")
     progress = (lambda text: None) if args.quiet else (lambda text: print(f"{args.name}: {text}", file=sys.stderr,
                                                                           flush=True))
     began = time.perf_counter()
@@ -81,7 +90,8 @@ def experiment(args: argparse.Namespace) -> int:
         alphas = numbers_of(args.alphas, "--alphas", 0.0, 1e6)
         betas = numbers_of(args.betas, "--betas", 0.0, 1.0)
         result = ex.tune(seeds, scale, alphas, betas, progress)
-    result.update({"seeds": seeds, "quick": args.quick, "seconds": round(time.perf_counter() - began, 1),
+    result.update({"seeds": seeds, "quick": args.quick, "try_ticks": scale.try_ticks,
+                   "seconds": round(time.perf_counter() - began, 1),
                    "command": shlex.join(["igrl", *sys.argv[1:]])})
     write_folder(folder, result, scale)
     paths, missing = draw(result, folder)
