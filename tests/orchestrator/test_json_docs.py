@@ -48,7 +48,7 @@ _SCALARS = {
     "object": lambda v: isinstance(v, dict),
     "absent": lambda v: False,  # the field may be left out
 }
-_ARRAYS = {"integers": "integer", "numbers": "number", "objects": "object"}
+_ARRAYS = {"integers": "integer", "numbers": "number", "objects": "object", "strings": "string"}
 
 
 def has_type(value, spec: str) -> bool:
@@ -56,7 +56,7 @@ def has_type(value, spec: str) -> bool:
         alternative = alternative.strip()
         if alternative in _SCALARS:
             ok = _SCALARS[alternative](value)
-        elif (m := re.fullmatch(r"array of (\d+ )?(integers|numbers|objects)", alternative)):
+        elif (m := re.fullmatch(r"array of (\d+ )?(integers|numbers|objects|strings)", alternative)):
             size, kind = m.group(1), _ARRAYS[m.group(2)]
             ok = (isinstance(value, list) and all(_SCALARS[kind](v) for v in value)
                   and (size is None or len(value) == int(size)))
@@ -118,8 +118,9 @@ def check_against_docs(output, section: str) -> None:
     problems = []
     for path, spec in fields.items():
         for where, value in places(output, tokens(path)):
-            if value is MISSING:
-                if "absent" not in spec.split(" or "):
+            if value is MISSING:  # the field, or an object it lies in: may that one be absent?
+                missing = fields.get(re.sub(r"\[\d+\]", "[]", where), spec)
+                if "absent" not in missing.split(" or "):
                     problems.append(f"{where}: documented, absent")
             elif not has_type(value, spec):
                 problems.append(f"{where}: {value!r} is not {spec}")
@@ -201,3 +202,11 @@ def test_the_checker_finds_what_it_is_for(files):
         strict_loads('{"mean": NaN}')
     with pytest.raises(AssertionError, match=r"agents\[0\]\.lineage: documented, absent"):
         check_against_docs({"agents": [{"id": 0, "colour": 0}]}, "The parameter file's metadata")
+
+
+@pytest.mark.parametrize("name, extra", [("table2", ()), ("fig2", ()), ("fig4", ()),
+                                         ("tune", ("--alphas", "0.3", "--betas", "0.8"))])
+def test_experiments(tmp_path, name, extra):
+    result = run_json("experiment", name, "--quick", "--quiet", "--out", tmp_path, *extra)
+    check_against_docs(result, "igrl experiment NAME --json")
+    assert strict_loads((tmp_path / "results.json").read_text()) == result
