@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 
 # The install compiles the kernels (setup.py), so a change to their C sources reinstalls; the
 # pettingzoo and figures extras too, so that their tests run.
-$(STAMP): pyproject.toml Makefile setup.py world_service/_kernel.c agent_worker/_tabular.c protocol/draws.h
+$(STAMP): pyproject.toml Makefile setup.py world_service/_kernel.c agent_worker/_tabular.c protocol/draws.h protocol/buffers.h
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo,figures]'
 	touch $(STAMP)

@@ -1,6 +1,6 @@
 """The compiled parts of igrl, each written once: the rules kernel of the world service
 (world_service/_kernel.c) and the learners' hot path (agent_worker/_tabular.c), sharing the
-counter-based draws of protocol/draws.h.
+counter-based draws of protocol/draws.h and the buffer checks of protocol/buffers.h.
 
 Everything else is in pyproject.toml.  The flags keep results bit-identical across machines:
 no -march=native, and no fused multiply-add contraction (-ffp-contract=off).
@@ -13,7 +13,7 @@ FLAGS = ["-O2", "-ffp-contract=off", "-std=c11", "-Wall", "-Wextra", "-Wno-unuse
 
 
 def kernel(name: str, source: str) -> Extension:
-    return Extension(name, sources=[source], include_dirs=["protocol"], depends=["protocol/draws.h"],
+    return Extension(name, sources=[source], include_dirs=["protocol"], depends=["protocol/draws.h", "protocol/buffers.h"],
                      extra_compile_args=FLAGS)
 
 

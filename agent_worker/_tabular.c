@@ -15,12 +15,11 @@
  * Modes: FROZEN (a table, rows of n_actions), OLPOMDP (rows of 3 x n_actions), UNIFORM (no
  * table: every action 1/n_actions).
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
 
+#include "buffers.h"
 #include "draws.h"
 
 enum { FROZEN = 0, OLPOMDP = 1, UNIFORM = 2 };
@@ -68,32 +67,11 @@ static void tabular_dealloc(Tabular *t)
     Py_TYPE(t)->tp_free((PyObject *)t);
 }
 
-static int format_is(const Py_buffer *view, char kind, Py_ssize_t size)
-{
-    const char *f = view->format ? view->format : "B";
-    if (*f == '<' || *f == '=' || *f == '@')
-        f++;
-    if (view->itemsize != size || f[1] != '\0')
-        return 0;
-    switch (kind) {
-    case 'f': return *f == 'd';
-    case 'i': return *f == 'q' || *f == 'l';
-    case 'u': return *f == 'Q' || *f == 'L';
-    case 'b': return *f == '?' || *f == 'b' || *f == 'B';
-    }
-    return 0;
-}
-
 static int bind(Tabular *t, int v, PyObject *obj, const char *name, char kind, Py_ssize_t size, Py_ssize_t n)
 {
-    if (PyObject_GetBuffer(obj, &t->views[v], PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) < 0)
+    if (igrl_get_view(obj, &t->views[v], name, kind, size, n, 1) < 0)
         return -1;
     t->bound[v] = 1;
-    if (!format_is(&t->views[v], kind, size) || t->views[v].len != n * size) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd items of kind %c, size %zd (got format %s, %zd bytes)", name,
-                     n, kind, size, t->views[v].format ? t->views[v].format : "B", t->views[v].len);
-        return -1;
-    }
     return 0;
 }
 
@@ -205,13 +183,8 @@ static PyObject *tabular_act(Tabular *t, PyObject *const *args, Py_ssize_t nargs
     if (tick == -1 && PyErr_Occurred())
         return NULL;
     Py_buffer vo;
-    if (PyObject_GetBuffer(args[0], &vo, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+    if (igrl_get_view(args[0], &vo, "observations", 'i', 8, t->N, 0) < 0)
         return NULL;
-    if (!format_is(&vo, 'i', 8) || vo.len != t->N * 8) {
-        PyErr_Format(PyExc_ValueError, "expected %zd observations, got %zd values", t->N, vo.len / vo.itemsize);
-        PyBuffer_Release(&vo);
-        return NULL;
-    }
     const int64_t *in = vo.buf;
     for (Py_ssize_t i = 0; i < t->N; i++)
         if ((uint64_t)in[i] >= (uint64_t)t->n_obs) {
@@ -240,31 +213,28 @@ static PyObject *tabular_act_raw(Tabular *t, PyObject *const *args, Py_ssize_t n
     int64_t tick = PyLong_AsLongLong(args[1]);
     if (tick == -1 && PyErr_Occurred())
         return NULL;
+    Py_ssize_t n_raw = PyObject_Length(args[2]);
+    if (n_raw < 0)
+        return NULL;
     Py_buffer vo, vr, vk, vw;
-    if (PyObject_GetBuffer(args[4], &vw, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) < 0)
+    if (igrl_get_view(args[0], &vo, "raw", 'i', 8, t->N, 0) < 0)
         return NULL;
-    if (PyObject_GetBuffer(args[0], &vo, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
-        PyBuffer_Release(&vw);
-        return NULL;
-    }
-    if (PyObject_GetBuffer(args[2], &vr, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+    if (igrl_get_view(args[2], &vr, "reduced_of_raw", 'i', 8, n_raw, 0) < 0) {
         PyBuffer_Release(&vo);
-        PyBuffer_Release(&vw);
         return NULL;
     }
-    if (PyObject_GetBuffer(args[3], &vk, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+    if (igrl_get_view(args[3], &vk, "turns_of_raw", 'i', 8, n_raw, 0) < 0) {
         PyBuffer_Release(&vo);
         PyBuffer_Release(&vr);
-        PyBuffer_Release(&vw);
+        return NULL;
+    }
+    if (igrl_get_view(args[4], &vw, "out", 'i', 8, t->N, 1) < 0) {
+        PyBuffer_Release(&vo);
+        PyBuffer_Release(&vr);
+        PyBuffer_Release(&vk);
         return NULL;
     }
     PyObject *result = NULL;
-    Py_ssize_t n_raw = vr.len / 8;
-    if (!format_is(&vo, 'i', 8) || vo.len != t->N * 8 || !format_is(&vr, 'i', 8) || !format_is(&vk, 'i', 8) ||
-        vk.len != vr.len || !format_is(&vw, 'i', 8) || vw.len != t->N * 8) {
-        PyErr_Format(PyExc_ValueError, "expected %zd raw observations and two int64 tables of one size", t->N);
-        goto done;
-    }
     const int64_t *raw = vo.buf, *reduced = vr.buf, *turns = vk.buf;
     int64_t *obs = BUF(t, V_OBS, int64_t), *actions = BUF(t, V_ACTIONS, int64_t), *out = vw.buf;
     for (Py_ssize_t i = 0; i < t->N; i++)
@@ -356,13 +326,8 @@ static PyObject *tabular_observe(Tabular *t, PyObject *arg)
     if (t->mode != OLPOMDP)
         Py_RETURN_NONE;
     Py_buffer vr;
-    if (PyObject_GetBuffer(arg, &vr, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+    if (igrl_get_view(arg, &vr, "rewards", 'f', 8, t->N, 0) < 0)
         return NULL;
-    if (!format_is(&vr, 'f', 8) || vr.len != t->N * 8) {
-        PyErr_Format(PyExc_ValueError, "expected %zd rewards (float64)", t->N);
-        PyBuffer_Release(&vr);
-        return NULL;
-    }
     const double *rewards = vr.buf;
     double *table = BUF(t, V_TABLE, double), *e = BUF(t, V_E, double), *grad = BUF(t, V_LAST_GRAD, double);
     const double *pi = BUF(t, V_PI, double), *w = BUF(t, V_W, double);

@@ -26,6 +26,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "buffers.h"
 #include "draws.h"
 
 #define EMPTY (-1)
@@ -273,39 +274,7 @@ static void kernel_dealloc(Kernel *k)
     Py_TYPE(k)->tp_free((PyObject *)k);
 }
 
-/* Whether a buffer's format is an integer (kind 'i'), unsigned ('u'), bool ('b') or float ('f')
- * of the given size. */
-static int format_is(const Py_buffer *v, char kind, Py_ssize_t size)
-{
-    const char *f = v->format ? v->format : "B";
-    if (*f == '<' || *f == '=' || *f == '@' || *f == '!' || *f == '>')
-        f++;
-    if (v->itemsize != size || f[1] != '\0')
-        return 0;
-    switch (kind) {
-    case 'i': return strchr("bhilq", *f) != NULL;
-    case 'u': return strchr("BHILQ", *f) != NULL;
-    case 'b': return *f == '?';
-    case 'f': return *f == 'd';
-    }
-    return 0;
-}
-
-/* Get a C-contiguous buffer of n items of the given kind and size. */
-static int get_view(PyObject *obj, Py_buffer *view, const char *name, char kind, Py_ssize_t size,
-                    Py_ssize_t n, int writable)
-{
-    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0)) < 0)
-        return -1;
-    if (!format_is(view, kind, size) || view->len != n * size) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd items of kind %c, size %zd (got format %s, %zd bytes)",
-                     name, n, kind, size, view->format ? view->format : "B", view->len);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    return 0;
-}
-
+/* Zeroed scratch memory of n items (at least one). */
 static void *scratch(Py_ssize_t n, size_t size)
 {
     return PyMem_Calloc((size_t)(n > 0 ? n : 1), size);
@@ -374,7 +343,7 @@ static int kernel_init(Kernel *k, PyObject *args, PyObject *kwds)
         [V_SEEDS] = {"seeds", 'u', 8, B, 0},
     };
     for (int i = 0; i < N_VIEWS; i++) {
-        if (get_view(obj[i], &v[i], spec[i].name, spec[i].kind, spec[i].size, spec[i].n, spec[i].writable) < 0)
+        if (igrl_get_view(obj[i], &v[i], spec[i].name, spec[i].kind, spec[i].size, spec[i].n, spec[i].writable) < 0)
             return -1;
         k->n_views = i + 1;
     }
@@ -645,7 +614,7 @@ static void respawn(Kernel *k, Py_ssize_t b, int64_t tick)
 
 static int get_int64s(PyObject *obj, Py_buffer *view, const char *name, Py_ssize_t n, int writable)
 {
-    return get_view(obj, view, name, 'i', 8, n, writable);
+    return igrl_get_view(obj, view, name, 'i', 8, n, writable);
 }
 
 PyDoc_STRVAR(step_doc, "step(tick, actions, rewards, fusions)\n--\n\n"
@@ -665,9 +634,9 @@ static PyObject *kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     const Py_ssize_t B = k->B, A = k->A;
     Py_buffer va, vr, vf;
-    if (get_view(args[1], &va, "actions", 'i', 8, B * A, 0) < 0)
+    if (igrl_get_view(args[1], &va, "actions", 'i', 8, B * A, 0) < 0)
         return NULL;
-    if (get_view(args[2], &vr, "rewards", 'f', 8, B * A, 1) < 0) {
+    if (igrl_get_view(args[2], &vr, "rewards", 'f', 8, B * A, 1) < 0) {
         PyBuffer_Release(&va);
         return NULL;
     }

@@ -1,0 +1,47 @@
+/* numpy arrays as the C kernels see them (header only): C-contiguous buffers of a given item
+ * kind and size, refused with a ValueError naming the argument otherwise.  Shared by
+ * world_service/_kernel.c and agent_worker/_tabular.c, which read and write the arrays the
+ * Python side owns, in place.
+ */
+#ifndef IGRL_BUFFERS_H
+#define IGRL_BUFFERS_H
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <string.h>
+
+/* Whether a buffer's items are of `kind` ('i' signed, 'u' unsigned, 'b' bool, 'f' double) and
+ * `size` bytes. */
+static inline int igrl_format_is(const Py_buffer *v, char kind, Py_ssize_t size)
+{
+    const char *f = v->format ? v->format : "B";
+    if (*f == '<' || *f == '=' || *f == '@' || *f == '!' || *f == '>')
+        f++;
+    if (v->itemsize != size || f[1] != '\0')
+        return 0;
+    switch (kind) {
+    case 'i': return strchr("bhilq", *f) != NULL;
+    case 'u': return strchr("BHILQ", *f) != NULL;
+    case 'b': return *f == '?';
+    case 'f': return *f == 'd';
+    }
+    return 0;
+}
+
+/* Get a C-contiguous buffer of n items of the given kind and size; 0, or -1 with an error set
+ * (and nothing held). */
+static inline int igrl_get_view(PyObject *obj, Py_buffer *view, const char *name, char kind, Py_ssize_t size,
+                                Py_ssize_t n, int writable)
+{
+    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0)) < 0)
+        return -1;
+    if (!igrl_format_is(view, kind, size) || view->len != n * size) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd items of kind %c, size %zd (got format %s, %zd bytes)",
+                     name, n, kind, size, view->format ? view->format : "B", view->len);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+#endif
