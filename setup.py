@@ -13,8 +13,8 @@ FLAGS = ["-O2", "-ffp-contract=off", "-std=c11", "-Wall", "-Wextra", "-Wno-unuse
 
 
 def kernel(name: str, source: str) -> Extension:
-    return Extension(name, sources=[source], include_dirs=["protocol"], depends=["protocol/draws.h", "protocol/buffers.h"],
-                     extra_compile_args=FLAGS)
+    return Extension(name, sources=[source], include_dirs=["protocol"],
+                     depends=["protocol/draws.h", "protocol/buffers.h"], extra_compile_args=FLAGS)
 
 
 setup(ext_modules=[kernel("world_service._kernel", "world_service/_kernel.c"),

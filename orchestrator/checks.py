@@ -7,6 +7,7 @@ turns it into one line on standard error and exit status 2.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from agent_worker.params import check_output  # noqa: F401  (one home for the check of output paths)
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
@@ -71,3 +72,29 @@ def finite_json(value):
     if isinstance(value, (list, tuple)):
         return [finite_json(v) for v in value]
     return value
+
+
+def read_text(path, what: str, error: type[ValueError], hint: str = "") -> str:
+    """A UTF-8 text file; every failure an `error` naming the file, the place and what is wanted
+    (`what`: 'map file', 'curriculum file'; `hint`: what such a file holds)."""
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a directory, not a {what}") from None
+    except PermissionError:
+        raise error(f"{path}: not readable (permission denied)") from None
+    except OSError as failure:
+        raise error(f"{path}: cannot be read: {failure.strerror or failure}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as failure:
+        line = data[:failure.start].count(b"\n") + 1
+        column = failure.start - (data.rfind(b"\n", 0, failure.start) + 1) + 1
+        raise error(f"{path}:{line}:{column}: not UTF-8 text (byte 0x{data[failure.start]:02x}); a {what} is "
+                    f"UTF-8 text{hint}") from None
+    if "\x00" in text:
+        line = text[:text.index("\x00")].count("\n") + 1
+        raise error(f"{path}:{line}: a NUL character: a binary file, not a {what}")
+    return text

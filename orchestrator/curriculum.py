@@ -49,6 +49,8 @@ from pathlib import Path
 from world_service.maps import MapError, WorldMap, parse_map, render_map
 from world_service.rules import COLOUR_NAMES, alternating_colours, fits
 
+from .checks import read_text
+
 FORMAT_VERSION = 1
 _EXPERIMENT_KEYS = {"name", "ticks", "tries", "map", "random", "agents", "cubes"}
 
@@ -128,19 +130,9 @@ def load_curriculum(path: str | Path, agents: int | None = None, cubes: int | No
     path = Path(path)
     if not path.exists() and not path.suffix and builtin(str(path)).exists():
         path = builtin(str(path))
+    text = read_text(path, "curriculum file", CurriculumError, " (TOML)")
     try:
-        text = path.read_bytes().decode("utf-8")
         data = tomllib.loads(text)
-    except FileNotFoundError:
-        raise CurriculumError(f"{path}: no such curriculum file") from None
-    except IsADirectoryError:
-        raise CurriculumError(f"{path}: is a directory, not a curriculum file") from None
-    except PermissionError:
-        raise CurriculumError(f"{path}: not readable (permission denied)") from None
-    except OSError as error:
-        raise CurriculumError(f"{path}: cannot be read: {error.strerror or error}") from None
-    except UnicodeDecodeError as error:
-        raise CurriculumError(f"{path}: not UTF-8 text (byte {error.start}); a curriculum is a TOML file") from None
     except tomllib.TOMLDecodeError as error:
         raise CurriculumError(f"{path}: not valid TOML: {error}") from None
     base = None

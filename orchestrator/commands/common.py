@@ -5,13 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from protocol.arguments import float_in, int_in
 from world_service.command import add_rules_arguments, rules_from
 from world_service.maps import MapError, WorldMap, parse_map
 
-from ..checks import DEFAULT_MEMORY_LIMIT_GB, MAX_GRID_CELLS, MAX_GRID_SIDE, check_grid, finite_json
+from ..checks import DEFAULT_MEMORY_LIMIT_GB, MAX_GRID_CELLS, MAX_GRID_SIDE, check_grid, finite_json, read_text
 
 __all__ = ["add_rules_arguments", "rules_from", "read_map", "emit", "add_seed", "add_population",
            "add_memory_limit", "grid_of"]
@@ -21,27 +20,7 @@ def read_map(source: str) -> WorldMap:
     """A map file ('-': standard input); every failure names the file and the place."""
     if source == "-":
         return parse_map(sys.stdin.read(), "<stdin>")
-    path = Path(source)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MapError(f"{source}: no such map file") from None
-    except IsADirectoryError:
-        raise MapError(f"{source}: is a directory, not a map file") from None
-    except PermissionError:
-        raise MapError(f"{source}: not readable (permission denied)") from None
-    except OSError as error:
-        raise MapError(f"{source}: cannot be read: {error.strerror or error}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        line = data[:error.start].count(b"\n") + 1
-        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
-        raise MapError(f"{source}:{line}:{column}: not UTF-8 text (byte 0x{data[error.start]:02x}); a map is "
-                       "lines of . Y B y b") from None
-    if "\x00" in text:
-        line = text[:text.index("\x00")].count("\n") + 1
-        raise MapError(f"{source}:{line}: a NUL character: this is a binary file, not a map")
+    text = read_text(source, "map file", MapError, ": lines of . Y B y b")
     rows = [line.rstrip(" \t\r") for line in text.splitlines()]
     rows = [line for line in rows if line]
     width, height = max((len(line) for line in rows), default=0), len(rows)
