@@ -30,8 +30,8 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--seeds", default="1", help="seeds: a list (1,2,3) or a range (1-10); one replication each")
     p.add_argument("--quick", action="store_true", help="small budgets: runs in under a minute (a smoke test)")
     p.add_argument("--out", help="folder to write (default runs/experiments/NAME, or NAME-quick)")
-    p.add_argument("--alphas", default="0.1,0.3,1,3", help="tune: OLPOMDP step sizes")
-    p.add_argument("--betas", default="0.5,0.8,0.9,0.95", help="tune: OLPOMDP trace decays")
+    p.add_argument("--alphas", default="0.05,0.1,0.15,0.2,0.3", help="tune: OLPOMDP step sizes")
+    p.add_argument("--betas", default="0.8,0.85,0.9", help="tune: OLPOMDP trace decays")
     p.add_argument("--try-ticks", type=int_in(1), help="ticks per try of random placement (default: the setting's, "
                    "1000)")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
