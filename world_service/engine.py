@@ -153,18 +153,22 @@ class CubeWorld:
     def cell_of(self, x: int, y: int) -> int:
         return (y + 1) * self.pw + (x + 1)
 
-    def load_map(self, world_map: WorldMap) -> None:
+    def load_map(self, world_map: WorldMap, agents_may_differ: bool = False) -> None:
         """Put every world of the batch in the map's situation.
 
         The map's k-th agent of a colour (reading order) takes the world's k-th present agent
         id of that colour, and likewise for cubes; for a world made from this map, that is
-        reading order.  The map must have the world's size and as many objects of each colour.
+        reading order.  The map must have the world's size and as many objects of each colour;
+        with `agents_may_differ` (a world that agents joined or left), agents beyond the map's
+        of their colour go to random empty cells afterwards (by id, as a joining agent does)
+        and the map's agents beyond the world's are left out.
         """
         if (world_map.width, world_map.height) != (self.width, self.height):
             raise ValueError(
                 f"map is {world_map.width}x{world_map.height}, the world {self.width}x{self.height}"
             )
-        agents = _match_by_colour(world_map.agents, np.flatnonzero(self._agent_present), self._agent_colour, "agents")
+        present = np.flatnonzero(self._agent_present)
+        agents = _match_by_colour(world_map.agents, present, self._agent_colour, "agents", agents_may_differ)
         cubes = _match_by_colour(world_map.cubes, np.arange(self.n_cubes), self._cube_colour, "cubes")
         self._grid[:] = self._blank
         self._agent_cell[:] = NOT_ON_GRID
@@ -176,6 +180,11 @@ class CubeWorld:
             cell = self.cell_of(p.x, p.y)
             self._cube_cell[:, cube] = cell
             self._grid[:, cell] = CUBE_BASE + cube
+        for agent in sorted(set(present.tolist()) - {a for a, _ in agents}):
+            cells = np.empty(self.batch, dtype=np.int64)
+            self.kernel.random_cells(self.tick, agent, cells)
+            self._agent_cell[:, agent] = cells
+            self._grid[np.arange(self.batch), cells] = agent
 
     def place_randomly(self) -> None:
         """Spec 5's random placement in every world: cubes first, then agents, all distinct."""
@@ -250,13 +259,15 @@ class CubeWorld:
         return TickResult(rewards, fusions)
 
 
-def _match_by_colour(placements, ids: np.ndarray, colours: np.ndarray, what: str) -> list[tuple[int, Placement]]:
-    """Pair the k-th placement of each colour with the k-th id of that colour."""
+def _match_by_colour(placements, ids: np.ndarray, colours: np.ndarray, what: str,
+                     may_differ: bool = False) -> list[tuple[int, Placement]]:
+    """Pair the k-th placement of each colour with the k-th id of that colour (as many as both
+    have, when they may differ)."""
     pairs = []
     for colour in (YELLOW, BLUE):
         mine = [p for p in placements if p.colour == colour]
         owners = ids[colours[ids] == colour]
-        if len(mine) != len(owners):
+        if len(mine) != len(owners) and not may_differ:
             raise ValueError(
                 f"the map has {len(mine)} {COLOUR_NAMES[colour]} {what}, the world {len(owners)}"
             )

@@ -330,8 +330,8 @@ class WorldService:
         try:
             if start is None:
                 self.engine.place_randomly()
-            else:
-                self.engine.load_map(start)
+            else:  # agents may have joined or left by hand (igrl attach): the map places those it has
+                self.engine.load_map(start, agents_may_differ=True)
             for agent in self._attached():
                 agent.new_try = True
             fusions = []

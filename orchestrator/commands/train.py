@@ -376,13 +376,14 @@ def run(args: argparse.Namespace) -> int:
     run_dir = Path(args.run_dir) if args.run_dir else Path(f"{args.out}.run")
 
     def start():
-        if not args.quiet:
+        runtime = ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
+                               deadline=args.deadline, max_misses=args.max_misses,
+                               checkpoint_every=args.checkpoint_every, view=args.view)
+        if not args.quiet:  # once the world is up
             print(f"igrl run {args.run_id}: world service at {where}; attach more agents with:\n"
                   f"  igrl attach {args.run_id} --connect {where} --colour yellow --copy-from 0\n"
-                  f"logs and worker checkpoints in {run_dir}/", file=sys.stderr)
-        return ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
-                            deadline=args.deadline, max_misses=args.max_misses,
-                            checkpoint_every=args.checkpoint_every, view=args.view)
+                  f"logs and worker checkpoints in {run_dir}/", file=sys.stderr, flush=True)
+        return runtime
 
     return execute(args, config, start, f"run {args.run_id}",
                    {"runtime": "zenoh", "run_id": args.run_id, "endpoint": where, "run_dir": str(run_dir)},

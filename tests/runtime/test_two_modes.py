@@ -157,3 +157,28 @@ def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tm
                    check=True)
     finished, oracle = params.load(out), params.load(tmp_path / "train.npz")
     assert finished.meta["complete"] and np.array_equal(finished.theta, oracle.theta)
+
+
+def test_igrl_attach_joins_an_orchestrated_run_mid_curriculum(tmp_path):
+    """A worker attached by hand to `igrl run`, while maps are played: the map places the
+    agents it has, the new one plays from a random cell, and the run ends with its table too."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks=6\ntries=3000\nmap='''\n......\n.YybB.\n......\n'''\n")
+    igrl = str(Path(sys.executable).with_name("igrl"))
+    endpoint = free_loopback_endpoint()
+    out = tmp_path / "run.npz"
+    run = subprocess.Popen([igrl, "run", "--curriculum", str(curriculum), "--seed", "3", "--out", str(out),
+                            "--run-id", "attached", "--listen", endpoint], stderr=subprocess.PIPE, text=True)
+    for line in run.stderr:
+        if "attach more agents" in line:
+            break
+    attach = subprocess.run([igrl, "attach", "attached", "--connect", endpoint, "--colour", "yellow",
+                             "--copy-from", "0", "--checkpoint", str(tmp_path / "extra.npz")],
+                            capture_output=True, text=True, timeout=120)
+    rest = run.stderr.read()
+    assert run.wait(120) == 0, rest
+    assert attach.returncode == 0 and "stopped by the world" in attach.stderr, attach.stderr
+    final = params.load(out)  # the attached agent may have come before or after the run's blue one
+    assert sorted(final.colours.tolist()) == [0, 0, 1] and len(final.meta["agents"]) == 3
+    extra = params.load(tmp_path / "extra.npz")
+    assert extra.meta["ticks_acted"] > 0 and extra.meta["agents"][0]["lineage"]["cloned_from"] == 0

@@ -1,0 +1,35 @@
+"""A map loaded into a world whose agents are not the map's: strictly refused, or (for a world
+that agents joined or left by hand) the map places the agents it has and the others go to
+random empty cells."""
+
+import numpy as np
+import pytest
+
+from world_service.engine import EMPTY, CubeWorld
+from world_service.maps import parse_map
+
+MAP = parse_map(".....\n.YybB\n.....\n")
+
+
+def test_a_map_with_other_agents_is_refused_by_default():
+    world = CubeWorld(5, 3, [1, 2], [0, 1, 0], [0, 1])
+    with pytest.raises(ValueError, match="the map has 1 yellow agents, the world 2"):
+        world.load_map(MAP)
+
+
+def test_agents_beyond_the_map_go_to_random_empty_cells():
+    world = CubeWorld(5, 3, np.arange(50), [0, 1, 0], [0, 1])
+    world.load_map(MAP, agents_may_differ=True)
+    for b in range(world.batch):
+        snapshot = world.snapshot(b)
+        assert snapshot.agents[:2] == MAP.agents and snapshot.cubes == MAP.cubes
+        extra = snapshot.agents[2]
+        assert (extra.x, extra.y) not in {(p.x, p.y) for p in MAP.agents + MAP.cubes}
+    assert len({world.snapshot(b).agents[2] for b in range(world.batch)}) > 3  # drawn per world
+
+
+def test_map_agents_beyond_the_world_are_left_out():
+    world = CubeWorld(5, 3, [3], [0], [0, 1])
+    world.load_map(MAP, agents_may_differ=True)
+    assert world.snapshot().agents == MAP.agents[:1]
+    assert (world.grid[0] == EMPTY).sum() == 5 * 3 - 3
