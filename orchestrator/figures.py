@@ -31,9 +31,9 @@ def draw(result: dict, folder: Path) -> tuple[list[Path], str | None]:
     return paths, None
 
 
-def _band(ax, xs, points, label, style="-"):
+def _band(ax, xs, points, label, style="-", color=None):
     means = [p["mean"] for p in points]
-    (line,) = ax.plot(xs, means, style, label=label)
+    (line,) = ax.plot(xs, means, style, label=label, color=color)
     if all(p["ci95"] for p in points):
         ax.fill_between(xs, [p["ci95"][0] for p in points], [p["ci95"][1] for p in points],
                         color=line.get_color(), alpha=0.2, linewidth=0)
@@ -42,10 +42,13 @@ def _band(ax, xs, points, label, style="-"):
 def _curves(plt, result: dict, folder: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 5))
     labels = list(dict.fromkeys(p["curve"] for p in result["points"]))
+    groups = list(dict.fromkeys(label.split()[0] for label in labels))  # a group, from scratch and cloned
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for label in labels:
         points = [p for p in result["points"] if p["curve"] == label]
         style = "--" if label.endswith("scratch") and any(lb.endswith("cloned") for lb in labels) else "-"
-        _band(ax, [p["tick"] for p in points], points, label, style)
+        colour = colours[groups.index(label.split()[0]) % len(colours)] if len(groups) < len(labels) else None
+        _band(ax, [p["tick"] for p in points], points, label, style, colour)
     if result["experiment"] == "fig2":
         ax.axvline(result["curriculum_ticks"], color="grey", linewidth=0.8)
         ax.set_title("2 agents, 2 cubes, 8x8: the curriculum then learning, against learning from scratch")
