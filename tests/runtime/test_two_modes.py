@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -128,7 +129,7 @@ def test_igrl_run_and_igrl_train_write_the_same_parameters(tmp_path):
 def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tmp_path):
     curriculum = tmp_path / "c.toml"
     curriculum.write_text("[[experiment]]\nticks=6\ntries=400\nmap='''\n......\n.YybB.\n......\n'''\n"
-                          "[[experiment]]\nticks=50\ntries=60\nrandom={width=8,height=8}\n")
+                          "[[experiment]]\nticks=50\ntries=144\nrandom={width=8,height=8}\n")
     igrl = str(Path(sys.executable).with_name("igrl"))
     job = ["--curriculum", str(curriculum), "--seed", "8", "--checkpoint-every", "300"]
     out = tmp_path / "run.npz"
@@ -139,15 +140,15 @@ def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tm
         lines.append(line)
         if "attach more agents" in line:
             break
-    import time
-
-    time.sleep(3.0)
+    deadline = time.monotonic() + 60  # then for its first checkpoint: 300 of its 9,600 ticks
+    while not out.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
     proc.send_signal(subprocess.signal.SIGINT)
     rest = proc.stderr.read()
     assert proc.wait(60) == 130, "".join(lines) + rest
     assert "interrupted at tick" in rest and "--resume" in rest and "Traceback" not in rest
     checkpoint = params.load(out)
-    assert checkpoint.meta["complete"] is False and 0 < checkpoint.meta["ticks"] < 5400
+    assert checkpoint.meta["complete"] is False and 0 < checkpoint.meta["ticks"] < 9600
     workers = sorted((tmp_path / "run.npz.run" / "agents").iterdir())
     assert [p.name for p in workers] == ["agent-0.npz", "agent-1.npz"]
     resumed = subprocess.run([*command[:-2], "--listen", free_loopback_endpoint(), "--resume", str(out)],
