@@ -54,8 +54,10 @@ class Scale:
     """Independent 2a2c pairs learned per seed."""
     series: int
     series_ticks: int
-    group_ticks: int
-    """Learning in each group on 10x10 before it is measured fixed (Table 2's third grid)."""
+    group_agent_ticks: int
+    """Learning in each group on 10x10 before it is measured fixed (Table 2's third grid), in
+    agent-ticks per world: a group of a agents learns group_agent_ticks / a ticks (whole tries),
+    so that sparse groups, whose rewards are rare, learn longer than crowded ones."""
     curve_ticks: int
     """Learning in each group on 10x10 for its curve (Figures 3 and 4)."""
     group_batch: int
@@ -66,10 +68,14 @@ class Scale:
     try_ticks: int = DEFAULT_TRY_TICKS
     """Ticks per try of random placement (after the curriculum, in groups, from scratch)."""
 
+    def group_ticks(self, agents: int) -> int:
+        """Ticks of learning in a group of `agents` for Table 2's third grid (whole tries)."""
+        return max(1, self.group_agent_ticks // agents // self.try_ticks) * self.try_ticks
 
-FULL = Scale(1, 140_000, 32, 100, 1000, 100_000, 100_000, 16, tuple((a, c) for c in CUBES for a in AGENTS), GROUPS,
-             1000)
-QUICK = Scale(10, 4_000, 8, 20, 500, 2_000, 2_000, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
+
+FULL = Scale(1, 140_000, 32, 100, 1000, 1_600_000, 100_000, 8, tuple((a, c) for c in CUBES for a in AGENTS),
+             GROUPS, 1000)
+QUICK = Scale(10, 4_000, 8, 20, 500, 16_000, 2_000, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
 
 Progress = Callable[[str], None]
 
@@ -136,7 +142,7 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
             grids["random"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, None))
             grids["heuristic"].setdefault(cell, []).append(
                 measure(seed, scale, agents, cubes, None, LearnerSpec("heuristic")))
-            grown = learn_in_group(seed, scale, agents, cubes, learned, scale.group_ticks).tables
+            grown = learn_in_group(seed, scale, agents, cubes, learned, scale.group_ticks(agents)).tables
             grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown))
     cells = []
     for grid, values in grids.items():
@@ -144,7 +150,8 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
             cells.append({"grid": grid, "agents": agents, "cubes": cubes, **over_seeds(per_seed),
                           "paper": PAPER_TABLE2[(agents, cubes)], "seeds": list(seeds)})
     return {"experiment": "table2", "cells": cells,
-            "budgets": {"2a2c_ticks": paper_curriculum(scale).total_ticks, "group_ticks": scale.group_ticks,
+            "budgets": {"2a2c_ticks": paper_curriculum(scale).total_ticks, "group_agent_ticks": scale.group_agent_ticks,
+                        "group_ticks": {str(a): scale.group_ticks(a) for a in sorted({a for a, _ in scale.cells})},
                         "series": scale.series, "series_ticks": scale.series_ticks}}
 
 

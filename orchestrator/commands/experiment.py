@@ -74,8 +74,8 @@ def experiment(args: argparse.Namespace) -> int:
     scale = ex.QUICK if args.quick else ex.FULL
     if args.try_ticks is not None:
         scale = replace(scale, try_ticks=args.try_ticks)
-        if scale.then_ticks % scale.try_ticks or scale.group_ticks % scale.try_ticks:
-            raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and {scale.group_ticks}")
+        if scale.then_ticks % scale.try_ticks or scale.curve_ticks % scale.try_ticks:
+            raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and {scale.curve_ticks}")
     progress = (lambda text: None) if args.quiet else (lambda text: print(f"{args.name}: {text}", file=sys.stderr,
                                                                           flush=True))
     began = time.perf_counter()
