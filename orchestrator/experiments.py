@@ -61,6 +61,9 @@ class Scale:
     curve_ticks: int
     """Learning in each group on 10x10 for its curve (Figures 3 and 4)."""
     group_batch: int
+    """Worlds learning side by side in each group of Table 2's third grid."""
+    curve_batch: int
+    """Worlds learning side by side in each group of Figures 3 and 4."""
     cells: tuple[tuple[int, int], ...]
     groups: tuple[tuple[int, int], ...]
     window: int
@@ -73,9 +76,9 @@ class Scale:
         return max(1, self.group_agent_ticks // agents // self.try_ticks) * self.try_ticks
 
 
-FULL = Scale(1, 140_000, 32, 100, 1000, 1_600_000, 100_000, 8, tuple((a, c) for c in CUBES for a in AGENTS),
-             GROUPS, 1000)
-QUICK = Scale(10, 4_000, 8, 20, 500, 16_000, 2_000, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
+FULL = Scale(1, 140_000, 32, 100, 1000, 1_600_000, 100_000, 8, 16,
+             tuple((a, c) for c in CUBES for a in AGENTS), GROUPS, 1000)
+QUICK = Scale(10, 4_000, 8, 20, 500, 16_000, 2_000, 4, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
 
 Progress = Callable[[str], None]
 
@@ -101,10 +104,10 @@ def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
 
 
 def learn_in_group(seed: int, scale: Scale, agents: int, cubes: int, start: PolicyTables | None, ticks: int,
-                   rules: Rules = Rules()) -> TrainResult:
+                   batch: int, rules: Rules = Rules()) -> TrainResult:
     """Learning in a group on 10x10 random placement, from scratch or from copies of `start`."""
     curriculum = random_placement(10, 10, agents, cubes, scale.try_ticks, ticks // scale.try_ticks)
-    config = RunConfig(curriculum, derived_seed(seed, 3, agents, cubes, start is not None), scale.group_batch,
+    config = RunConfig(curriculum, derived_seed(seed, 3, agents, cubes, start is not None), batch,
                        rules=rules, window=scale.window, start=start)
     return train_in_process(config)
 
@@ -142,7 +145,8 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
             grids["random"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, None))
             grids["heuristic"].setdefault(cell, []).append(
                 measure(seed, scale, agents, cubes, None, LearnerSpec("heuristic")))
-            grown = learn_in_group(seed, scale, agents, cubes, learned, scale.group_ticks(agents)).tables
+            grown = learn_in_group(seed, scale, agents, cubes, learned, scale.group_ticks(agents),
+                                   scale.group_batch).tables
             grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown))
     cells = []
     for grid, values in grids.items():
@@ -201,7 +205,7 @@ def groups(seeds: list[int], scale: Scale, cloned: bool, scratch: bool, progress
                 if (label == "scratch" and not scratch) or (label == "cloned" and not cloned):
                     continue
                 progress(f"seed {seed}: {agents}a{cubes}c from {label} ({scale.curve_ticks} ticks)")
-                curve = learn_in_group(seed, scale, agents, cubes, start, scale.curve_ticks).curve
+                curve = learn_in_group(seed, scale, agents, cubes, start, scale.curve_ticks, scale.curve_batch).curve
                 curves.setdefault(f"{agents}a{cubes}c {label}", []).append(curve)
     points = [p for label, cs in curves.items() for p in _curve_points(cs, label)]
     return {"experiment": "groups", "points": points, "ticks": scale.curve_ticks, "seeds": list(seeds)}
