@@ -86,7 +86,7 @@ def _table2(plt, result: dict, folder: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("fusions per 1000 ticks (95% interval)")
     axes[0][-1].legend(fontsize=7)
-    fig.suptitle("Table 2 protocol: 10x10, series of 1000 ticks from random placement")
+    fig.suptitle("Table 2 protocol: 10x10, series of 1000 ticks from random placement", y=1.02)
     path = folder / "table2.png"
     fig.savefig(path, dpi=120, bbox_inches="tight")
     return path
