@@ -175,12 +175,8 @@ PyDoc_STRVAR(act_doc, "act(observations, tick)\n--\n\n"
 
 static PyObject *tabular_act(Tabular *t, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "act(observations, tick)");
-        return NULL;
-    }
-    int64_t tick = PyLong_AsLongLong(args[1]);
-    if (tick == -1 && PyErr_Occurred())
+    int64_t tick;
+    if (igrl_nargs(nargs, 2, "act(observations, tick)") < 0 || igrl_int64(args[1], &tick) < 0)
         return NULL;
     Py_buffer vo;
     if (igrl_get_view(args[0], &vo, "observations", 'i', 8, t->N, 0) < 0)
@@ -206,12 +202,9 @@ PyDoc_STRVAR(act_raw_doc, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)
 
 static PyObject *tabular_act_raw(Tabular *t, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)");
-        return NULL;
-    }
-    int64_t tick = PyLong_AsLongLong(args[1]);
-    if (tick == -1 && PyErr_Occurred())
+    int64_t tick;
+    if (igrl_nargs(nargs, 5, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)") < 0
+        || igrl_int64(args[1], &tick) < 0)
         return NULL;
     Py_ssize_t n_raw = PyObject_Length(args[2]);
     if (n_raw < 0)
@@ -366,8 +359,8 @@ PyDoc_STRVAR(begin_try_doc, "begin_try(tick)\n--\n\n"
 
 static PyObject *tabular_begin_try(Tabular *t, PyObject *arg)
 {
-    int64_t tick = PyLong_AsLongLong(arg);
-    if (tick == -1 && PyErr_Occurred())
+    int64_t tick;
+    if (igrl_int64(arg, &tick) < 0)
         return NULL;
     if (t->mode != OLPOMDP)
         Py_RETURN_NONE;

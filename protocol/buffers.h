@@ -1,13 +1,14 @@
-/* numpy arrays as the C kernels see them (header only): C-contiguous buffers of a given item
- * kind and size, refused with a ValueError naming the argument otherwise.  Shared by
- * world_service/_kernel.c and agent_worker/_tabular.c, which read and write the arrays the
- * Python side owns, in place.
+/* The arguments of the C kernels' methods (header only): numpy arrays as C-contiguous buffers
+ * of a given item kind and size, refused with a ValueError naming the argument otherwise, and
+ * the argument count and integers of a fast call.  Shared by world_service/_kernel.c and
+ * agent_worker/_tabular.c, which read and write the arrays the Python side owns, in place.
  */
 #ifndef IGRL_BUFFERS_H
 #define IGRL_BUFFERS_H
 
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <stdint.h>
 #include <string.h>
 
 /* Whether a buffer's items are of `kind` ('i' signed, 'u' unsigned, 'b' bool, 'f' double) and
@@ -42,6 +43,22 @@ static inline int igrl_get_view(PyObject *obj, Py_buffer *view, const char *name
         return -1;
     }
     return 0;
+}
+
+/* A fast call's argument count: 0, or -1 with a TypeError showing the method's `usage`. */
+static inline int igrl_nargs(Py_ssize_t nargs, Py_ssize_t expected, const char *usage)
+{
+    if (nargs == expected)
+        return 0;
+    PyErr_SetString(PyExc_TypeError, usage);
+    return -1;
+}
+
+/* A Python integer as int64: 0, or -1 with an error set. */
+static inline int igrl_int64(PyObject *obj, int64_t *value)
+{
+    *value = PyLong_AsLongLong(obj);
+    return *value == -1 && PyErr_Occurred() ? -1 : 0;
 }
 
 #endif

@@ -625,12 +625,8 @@ PyDoc_STRVAR(step_doc, "step(tick, actions, rewards, fusions)\n--\n\n"
 
 static PyObject *kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "step(tick, actions, rewards, fusions)");
-        return NULL;
-    }
-    int64_t tick = PyLong_AsLongLong(args[0]);
-    if (tick == -1 && PyErr_Occurred())
+    int64_t tick;
+    if (igrl_nargs(nargs, 4, "step(tick, actions, rewards, fusions)") < 0 || igrl_int64(args[0], &tick) < 0)
         return NULL;
     const Py_ssize_t B = k->B, A = k->A;
     Py_buffer va, vr, vf;
@@ -687,8 +683,8 @@ PyDoc_STRVAR(place_doc, "place(tick)\n--\n\n"
 
 static PyObject *kernel_place(Kernel *k, PyObject *arg)
 {
-    int64_t tick = PyLong_AsLongLong(arg);
-    if (tick == -1 && PyErr_Occurred())
+    int64_t tick;
+    if (igrl_int64(arg, &tick) < 0)
         return NULL;
     const Py_ssize_t A = k->A, C = k->C;
     Py_ssize_t n_present = 0;
@@ -734,15 +730,9 @@ PyDoc_STRVAR(random_cells_doc, "random_cells(tick, agent, cells)\n--\n\n"
 
 static PyObject *kernel_random_cells(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "random_cells(tick, agent, cells)");
-        return NULL;
-    }
-    int64_t tick = PyLong_AsLongLong(args[0]);
-    if (tick == -1 && PyErr_Occurred())
-        return NULL;
-    int64_t agent = PyLong_AsLongLong(args[1]);
-    if (agent == -1 && PyErr_Occurred())
+    int64_t tick, agent;
+    if (igrl_nargs(nargs, 3, "random_cells(tick, agent, cells)") < 0 || igrl_int64(args[0], &tick) < 0
+        || igrl_int64(args[1], &agent) < 0)
         return NULL;
     Py_buffer vc;
     if (get_int64s(args[2], &vc, "cells", k->B, 1) < 0)
