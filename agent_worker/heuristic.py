@@ -1,18 +1,19 @@
 """A hand-written policy over the same local perception as the learners, to say how good
-"learned" is.  It is a frozen table (TabularPolicy) built by rules over the 256 reduced
-observations, in the frame turned so that the nearest agent of the other colour (the
-partner a fusion needs) is north:
+"learned" is.  It is a pair of frozen tables over the 256 reduced observations, one per
+colour, played by the `frozen` learner like learned tables (`igrl evaluate --heuristic`).
 
-1. a cube next to the agent to the north, the other colour's cube north too: push north
-   (the pair between the agent and its partner: a fusion if the partner pushes back);
-2. a cube next to the agent in a straight direction d, the other colour's cube in the same
-   direction beyond it: push d (bring the pair on);
-3. a cube next to the agent in a straight direction d, the other cube elsewhere: step
-   sideways, away from the other cube's side, to get behind the cube;
-4. a cube next to the agent on a diagonal: step so that it stands straight, on the side of
-   the other cube;
-5. otherwise walk toward the yellow cube; a diagonal sector is walked on its side toward
-   the partner.
+In the reduced frame the nearest agent of the other colour, the partner a fusion needs, is
+north.  An agent works on the nearest cube of its own colour ("mine"; the other colour's cube
+is "the other"), and brings it between itself and its partner, who does the same with the
+other colour's cube from the other side:
+
+1. mine next to the agent in a straight direction d, the other cube in the same direction
+   beyond it: push d (the pair goes on toward an agent that can close it);
+2. mine next to the agent otherwise: get to its south side, away from the partner: push it
+   north when it is north, step east (west) when it is north-east (north-west), south when it
+   is east, west or on a southern diagonal, east when it is south;
+3. otherwise walk toward mine: north, east or west when it lies that way (a northern
+   diagonal toward its side), south when it lies to the south.
 
 The rule's action gets probability 0.9, the three others 1/30 each: a deterministic policy
 locks up against walls and other agents.  Measured beside the learned policies in every
@@ -23,45 +24,38 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learners import TabularPolicy
+from .params import PolicyTables
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 
 CHOSEN = 0.9
 N, E, S, W = range(4)
+YELLOW, BLUE = 0, 1
+NEXT_TO = {0: N, 1: E, 2: S, 3: S, 4: E, 5: S, 6: S, 7: W}
+"""Rule 2: the step by the sector of an adjacent own cube."""
+TOWARD = {0: N, 1: E, 2: E, 3: S, 4: S, 5: S, 6: W, 7: W}
+"""Rule 3: the step by the sector of a distant own cube."""
 
 
-def _side(sector: int) -> int:
-    """The straight direction of a sector (0 N .. 7 NW); a diagonal goes to its northern side."""
-    return sector // 2 if sector % 2 == 0 else {1: N, 7: N, 3: E, 5: W}[sector]
+def chosen_action(mine: int, other: int, mine_near: bool) -> int:
+    """The rule's action in the turned frame: sectors 0 (N) .. 7 (NW) of the nearest own and
+    other cube, and whether the own cube is in one of the 8 cells around."""
+    if mine_near and mine % 2 == 0 and other == mine:
+        return mine // 2
+    return NEXT_TO[mine] if mine_near else TOWARD[mine]
 
 
-def chosen_action(cy: int, cb: int, ny: int, nb: int) -> int:
-    """The rule's action in the turned frame, for the parts of a reduced observation."""
-    if (ny and cy == 0 and cb in (0, 1, 7)) or (nb and cb == 0 and cy in (0, 1, 7)):
-        return N
-    near = [(mine, other) for flag, mine, other in ((ny, cy, cb), (nb, cb, cy)) if flag]
-    for mine, other in near:
-        if mine % 2 == 0 and other == mine:
-            return mine // 2
-    for mine, other in near:
-        if mine % 2 == 0:
-            return (mine // 2 + (3 if (other - mine) % 8 in (1, 2, 3) else 1)) % 4
-        clockwise_side, counter_side = ((mine + 1) % 8) // 2, (mine - 1) // 2
-        return counter_side if abs((other - mine + 4) % 8 - 4) >= 2 else clockwise_side
-    return _side(cy)
-
-
-def heuristic_table() -> np.ndarray:
-    """Logits (256, 4) of the hand-written policy."""
+def heuristic_table(colour: int) -> np.ndarray:
+    """Logits (256, 4) of the hand-written policy for agents of `colour`."""
     table = np.full((N_REDUCED_OBSERVATIONS, N_ACTIONS), np.log((1 - CHOSEN) / (N_ACTIONS - 1)))
     for obs in range(N_REDUCED_OBSERVATIONS):
-        table[obs, chosen_action(obs >> 5, (obs >> 2) & 7, (obs >> 1) & 1, obs & 1)] = np.log(CHOSEN)
+        cy, cb, ny, nb = obs >> 5, (obs >> 2) & 7, (obs >> 1) & 1, obs & 1
+        action = chosen_action(cy, cb, bool(ny)) if colour == YELLOW else chosen_action(cb, cy, bool(nb))
+        table[obs, action] = np.log(CHOSEN)
     return table
 
 
-class Heuristic(TabularPolicy):
-    name = "heuristic"
-
-    def __init__(self, n: int, seeds, agent_ids) -> None:
-        super().__init__(np.broadcast_to(heuristic_table(), (n, N_REDUCED_OBSERVATIONS, N_ACTIONS)), seeds,
-                         agent_ids)
+def heuristic_tables() -> PolicyTables:
+    """The policy as one replica of a yellow and a blue agent, copied to agents by colour."""
+    theta = np.stack([heuristic_table(YELLOW), heuristic_table(BLUE)])[None]
+    return PolicyTables(theta, [YELLOW, BLUE], {"learned_by": "hand-written (agent_worker/heuristic.py)"},
+                        source="the hand-written heuristic")

@@ -19,7 +19,6 @@ from importlib.metadata import entry_points
 
 import numpy as np
 
-from .heuristic import Heuristic
 from .learners import DEFAULT_ALPHA, DEFAULT_BETA, Learner, Olpomdp, TabularPolicy, UniformRandom
 from .qlearning import QLearning
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
@@ -50,16 +49,11 @@ def _qlearning(n, seeds, agent_ids, params, **config) -> Learner:
     return QLearning(_zeros(n, params), seeds, agent_ids, **config)
 
 
-def _heuristic(n, seeds, agent_ids, params) -> Learner:
-    return Heuristic(n, seeds, agent_ids)  # frozen by construction: any params are ignored
-
-
 BUILTIN: dict[str, Factory] = {
     "olpomdp": _olpomdp,
     "frozen": _frozen,
     "random": _random,
     "qlearning": _qlearning,
-    "heuristic": _heuristic,
 }
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from agent_worker.heuristic import heuristic_tables
 from agent_worker.params import PolicyTables
 from agent_worker.registry import LearnerSpec
 from protocol.seeds import derived_seed
@@ -112,11 +113,11 @@ def learn_in_group(seed: int, scale: Scale, agents: int, cubes: int, start: Poli
     return train_in_process(config)
 
 
-def measure(seed: int, scale: Scale, agents: int, cubes: int, tables: PolicyTables | None,
-            policy: LearnerSpec | None = None) -> Interval:
-    """Fusions per 1000 ticks of fixed policies in a Table 2 cell (interval over replicas)."""
+def measure(seed: int, scale: Scale, agents: int, cubes: int, tables: PolicyTables | None) -> Interval:
+    """Fusions per 1000 ticks of fixed tables (None: random policies) in a Table 2 cell
+    (interval over the tables' replicas, or over the series with one)."""
     population = Population(10, 10, agents, cubes, scale.series, derived_seed(seed, 2, agents, cubes))
-    return evaluate(population, tables, scale.series_ticks, policy).efficiency
+    return evaluate(population, tables, scale.series_ticks).efficiency
 
 
 def over_seeds(values: list[Interval]) -> dict:
@@ -143,8 +144,7 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
             cell = (agents, cubes)
             grids["fixed-2a2c"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, learned))
             grids["random"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, None))
-            grids["heuristic"].setdefault(cell, []).append(
-                measure(seed, scale, agents, cubes, None, LearnerSpec("heuristic")))
+            grids["heuristic"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, heuristic_tables()))
             grown = learn_in_group(seed, scale, agents, cubes, learned, scale.group_ticks(agents),
                                    scale.group_batch).tables
             grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown))

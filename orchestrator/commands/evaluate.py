@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from agent_worker import params
+from agent_worker.heuristic import heuristic_tables
 from protocol.arguments import int_in
 from world_service.rules import alternating_colours
 
@@ -18,6 +19,8 @@ def add_parsers(sub, formatter) -> None:
     p = sub.add_parser("evaluate", formatter_class=formatter, help="measure fixed policies")
     p.add_argument("--params", help="learned tables (copied to agents by colour, replica r to series r mod R)")
     p.add_argument("--random", action="store_true", help="uniform random policies instead")
+    p.add_argument("--heuristic", action="store_true",
+                   help="the hand-written policy of agent_worker/heuristic.py instead")
     add_population(p, 10, 10)
     p.add_argument("--series", type=int_in(1), default=100, help="series, each from a new random placement")
     p.add_argument("--ticks", type=int_in(1), default=1000, help="ticks per series")
@@ -30,8 +33,8 @@ def add_parsers(sub, formatter) -> None:
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
-    if (args.params is None) == (not args.random):
-        raise UsageError("give exactly one of --params FILE and --random")
+    if (args.params is not None) + args.random + args.heuristic != 1:
+        raise UsageError("give exactly one of --params FILE, --random and --heuristic")
     width, height = grid_of(args)
     try:
         population = Population(width, height, args.agents, args.cubes, args.series, args.seed, rules_from(args))
@@ -39,13 +42,15 @@ def evaluate_command(args: argparse.Namespace) -> int:
         raise UsageError(f"--agents {args.agents} --cubes {args.cubes}: {error}") from None
     check_memory(args.series, args.agents, width, height, 0 if args.random else FIXED_TABLES, args.max_memory,
                  "--series, --agents or the grid")
-    tables = None if args.random else params.load(args.params)
-    if tables is not None:
+    if args.params is not None:
+        tables = params.load(args.params)
         tables.for_roster(alternating_colours(args.agents), 1)  # a file without the colours needed fails now
+    else:
+        tables = heuristic_tables() if args.heuristic else None
     meter = Progress("evaluate", args.ticks, not args.quiet)
     measure = evaluate(population, tables, args.ticks, on_progress=meter.update)
     meter.close()
-    policy = "random" if args.random else args.params
+    policy = args.params or ("random" if args.random else "heuristic")
     data = {
         "policy": policy, "world": f"{width}x{height}", "width": width, "height": height,
         "agents": args.agents, "cubes": args.cubes, "series": args.series, "ticks": args.ticks, "seed": args.seed,
@@ -53,6 +58,8 @@ def evaluate_command(args: argparse.Namespace) -> int:
     }
     if args.random:
         grouped = "series independent"
+    elif args.heuristic:
+        grouped = "one fixed policy, interval over the series"
     else:
         grouped = ("one learned replica, interval over the series" if measure.replicas == 1 else
                    f"interval over the {measure.replicas} learned replicas (series r plays replica r mod "

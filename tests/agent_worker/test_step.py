@@ -20,7 +20,7 @@ class Generic:
         return getattr(self._learner, name)
 
 
-@pytest.mark.parametrize("name", ["olpomdp", "frozen", "random", "qlearning", "heuristic"])
+@pytest.mark.parametrize("name", ["olpomdp", "frozen", "random", "qlearning"])
 def test_the_fast_path_is_the_generic_path(name):
     rng = np.random.default_rng(len(name))
     n, seeds = 64, np.arange(64) * 7

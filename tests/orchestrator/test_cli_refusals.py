@@ -93,6 +93,7 @@ CASES = [
     ("evaluate-series-0", ("evaluate", "--random", "--series", "0"), ["--series", "at least 1"]),
     ("evaluate-no-policy", ("evaluate",), ["--params", "--random"]),
     ("evaluate-two-policies", ("evaluate", "--random", "--params", "yellow.npz"), ["--params", "--random"]),
+    ("evaluate-random-and-heuristic", ("evaluate", "--random", "--heuristic"), ["--random", "--heuristic"]),
     ("evaluate-objects-do-not-fit", ("evaluate", "--random", "--size", "3", "--agents", "9"), ["do not fit"]),
     # files
     ("map-is-a-directory", ("perceive", "dir"), ["dir: is a directory, not a map file"]),
