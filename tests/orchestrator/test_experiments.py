@@ -32,6 +32,7 @@ def test_table2_quick(tmp_path):
             assert cell["mean"] < 3, cell  # random policies are bad, whatever their number
     assert cells["fixed-2a2c", 2, 2]["mean"] > cells["random", 2, 2]["mean"] + 2
     assert cells["learned-in-group", 20, 10]["mean"] > 3 * cells["random", 20, 10]["mean"] + 5
+    assert cells["heuristic", 8, 4]["mean"] > 10 * cells["random", 8, 4]["mean"] + 10  # the ceiling plays well
     assert cells["fixed-2a2c", 2, 2]["paper"] == 40.4
 
 
