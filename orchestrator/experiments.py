@@ -97,10 +97,12 @@ def paper_curriculum(scale: Scale) -> Curriculum:
 
 
 def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
-               rules: Rules = Rules()) -> TrainResult:
-    """The 2a2c policies of one seed: `train_batch` pairs through the curriculum."""
-    config = RunConfig(paper_curriculum(scale), derived_seed(seed, 1), scale.train_batch, learner=learner,
-                       rules=rules, window=scale.window)
+               rules: Rules = Rules(), curriculum_only: bool = False) -> TrainResult:
+    """The 2a2c policies of one seed: `train_batch` pairs through the curriculum and then
+    `then_ticks` on 8x8 (with `curriculum_only`, the curriculum alone, same run seed)."""
+    curriculum = paper_curriculum(replace(scale, then_ticks=0) if curriculum_only else scale)
+    config = RunConfig(curriculum, derived_seed(seed, 1), scale.train_batch, learner=learner, rules=rules,
+                       window=scale.window)
     return train_in_process(config)
 
 
@@ -134,18 +136,22 @@ def over_seeds(values: list[Interval]) -> dict:
 def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
     """Four grids over the Table 2 cells: the 2a2c policies fixed, random policies, a
     hand-written policy of the same perception (the ceiling), and policies learned further in
-    each group (grown from the 2a2c ones by cloning) then fixed."""
+    each group then fixed.  The groups grow by cloning from the 2a2c pairs as the curriculum
+    leaves them: the later 8x8 learning makes them better at 2a2c but worse with more cubes,
+    where the sparse groups, whose fusions are rare, could not make up for it (docs/results.md)."""
     grids = {"fixed-2a2c": {}, "random": {}, "heuristic": {}, "learned-in-group": {}}
     for seed in seeds:
         progress(f"seed {seed}: learning 2a2c policies ({paper_curriculum(scale).total_ticks} ticks)")
         learned = learn_2a2c(seed, scale).tables
+        progress(f"seed {seed}: the same pairs, the curriculum alone")
+        curriculum_learned = learn_2a2c(seed, scale, curriculum_only=True).tables
         for agents, cubes in scale.cells:
             progress(f"seed {seed}: {agents} agents, {cubes} cubes")
             cell = (agents, cubes)
             grids["fixed-2a2c"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, learned))
             grids["random"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, None))
             grids["heuristic"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, heuristic_tables()))
-            grown = learn_in_group(seed, scale, agents, cubes, learned, scale.group_ticks(agents),
+            grown = learn_in_group(seed, scale, agents, cubes, curriculum_learned, scale.group_ticks(agents),
                                    scale.group_batch).tables
             grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown))
     cells = []
@@ -154,7 +160,9 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
             cells.append({"grid": grid, "agents": agents, "cubes": cubes, **over_seeds(per_seed),
                           "paper": PAPER_TABLE2[(agents, cubes)], "seeds": list(seeds)})
     return {"experiment": "table2", "cells": cells,
-            "budgets": {"2a2c_ticks": paper_curriculum(scale).total_ticks, "group_agent_ticks": scale.group_agent_ticks,
+            "budgets": {"2a2c_ticks": paper_curriculum(scale).total_ticks,
+                        "grown_from_ticks": paper_curriculum(replace(scale, then_ticks=0)).total_ticks,
+                        "group_agent_ticks": scale.group_agent_ticks,
                         "group_ticks": {str(a): scale.group_ticks(a) for a in sorted({a for a, _ in scale.cells})},
                         "series": scale.series, "series_ticks": scale.series_ticks}}
 
