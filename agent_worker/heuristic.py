@@ -24,12 +24,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from protocol.messages import BLUE, YELLOW
+
 from .params import PolicyTables
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 
 CHOSEN = 0.9
 N, E, S, W = range(4)
-YELLOW, BLUE = 0, 1
 NEXT_TO = {0: N, 1: E, 2: S, 3: S, 4: E, 5: S, 6: S, 7: W}
 """Rule 2: the step by the sector of an adjacent own cube."""
 TOWARD = {0: N, 1: E, 2: E, 3: S, 4: S, 5: S, 6: W, 7: W}

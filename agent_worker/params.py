@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from protocol.messages import COLOURS
 from protocol.observations import N_RAW_OBSERVATIONS
 
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
@@ -63,7 +64,7 @@ class PolicyTables:
         for c in np.unique(colours):
             learned = np.flatnonzero(self.colours == c)
             if len(learned) == 0:
-                name, where = ("yellow", "blue")[int(c)], self.source or "the given tables"
+                name, where = COLOURS[int(c)], self.source or "the given tables"
                 raise ValueError(f"{where}: no learned {name} agent to copy for the {name} agents (it holds "
                                  f"{len(self.colours)} agent(s), none {name})")
             wanted = np.flatnonzero(colours == c)

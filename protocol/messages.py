@@ -28,6 +28,7 @@ PROTOCOL_VERSION = 1
 MAX_MESSAGE_BYTES = 1 << 16
 REJECTION_KINDS = ("garbage", "oversized", "version", "type", "field", "agent", "token", "stale")
 COLOURS = ("yellow", "blue")
+YELLOW, BLUE = 0, 1  # colours on the wire: indices into COLOURS
 
 
 class ProtocolError(ValueError):

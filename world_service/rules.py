@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-YELLOW, BLUE = 0, 1
-COLOUR_NAMES = ("yellow", "blue")
+# The colours are the wire's (protocol/messages.py), re-exported as the world's vocabulary.
+from protocol.messages import BLUE as BLUE
+from protocol.messages import COLOURS as COLOUR_NAMES  # noqa: F401
+from protocol.messages import YELLOW as YELLOW
 
 # Action indices, clockwise from north, and their (dx, dy) offsets (y grows southward).
 N, E, S, W = 0, 1, 2, 3
