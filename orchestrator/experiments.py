@@ -140,6 +140,7 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
     leaves them: the later 8x8 learning makes them better at 2a2c but worse with more cubes,
     where the sparse groups, whose fusions are rare, could not make up for it (docs/results.md)."""
     grids = {"fixed-2a2c": {}, "random": {}, "heuristic": {}, "learned-in-group": {}}
+    heuristic = heuristic_tables()
     for seed in seeds:
         progress(f"seed {seed}: learning 2a2c policies ({paper_curriculum(scale).total_ticks} ticks)")
         learned = learn_2a2c(seed, scale).tables
@@ -150,7 +151,7 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
             cell = (agents, cubes)
             grids["fixed-2a2c"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, learned))
             grids["random"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, None))
-            grids["heuristic"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, heuristic_tables()))
+            grids["heuristic"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, heuristic))
             grown = learn_in_group(seed, scale, agents, cubes, curriculum_learned, scale.group_ticks(agents),
                                    scale.group_batch).tables
             grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown))
