@@ -48,7 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser, with_run: bool = True) -> Non
     parser.add_argument("--params", help="start from a table in this params file")
     parser.add_argument("--params-agent", type=int_in(0),
                         help="which agent of --params (default: its first of the colour)")
-    parser.add_argument("--params-replica", type=int_in(0), default=0, help="which replica of --params (default 0)")
+    parser.add_argument("--params-replica", type=int_in(0),
+                        help="which replica of --params, in every world (default: world b takes replica b mod the "
+                             "file's replicas)")
     parser.add_argument("--lineage", type=json_table, default={}, metavar="JSON",
                         help="where the starting table came from, kept in the checkpoint's metadata")
     parser.add_argument("--checkpoint", metavar="PATH",

@@ -1,10 +1,15 @@
 """The agent worker: one agent per process, over zenoh, holding its own parameters and
-learning online from its own stream through the same agent-side step as in-process.
+learning online from its own stream through the same agent-side step as in-process.  The
+world may run B worlds: the worker then plays its agent in all of them, with one table per
+world (the in-process layout), one message in and one out per tick.
 
-    join (query world/join) -> welcome: agent id, token, world seed
+    join (query world/join) -> welcome: agent id, token, the world seeds
     declare agent/<id>/tick subscriber, agent/<id>/policy queryable, then the liveliness
     token agent/<id>/alive: the world attaches the agent when it sees the token
-    per Tick: observe the reward, begin a try if asked, act -> Action on agent/<id>/action
+    the main thread receives its ticks itself (`protocol.inbox`: no hand-over from zenoh's
+    thread on the hot path); policy queries are answered on zenoh's thread, under the lock
+    that the tick holds
+    per tick: observe the rewards, begin a try if asked, act -> actions on agent/<id>/action
     Stop, a signal, or the world's liveliness gone -> checkpoint, Leave, exit
 
 Parameters are checkpointed atomically every `checkpoint_every` ticks, on a signal and
@@ -14,7 +19,6 @@ on exit, as a params file `igrl evaluate` reads, with the agent's lineage in its
 from __future__ import annotations
 
 import logging
-import queue
 import signal
 import sys
 import threading
@@ -25,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from protocol import messages as m
+from protocol.inbox import HOT, Inbox
 from protocol.keys import Keys
 from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, RELIABLE, ask, open_session
 
@@ -46,7 +51,7 @@ class WorkerConfig:
     colour: int = 0
     learner: LearnerSpec = field(default_factory=LearnerSpec)
     params: np.ndarray | None = None
-    """(n_obs, n_actions) parameters to start from; None: the learner's own."""
+    """(k, n_obs, n_actions) tables to start from, world b from table b mod k; None: the learner's own."""
     lineage: dict = field(default_factory=dict)
     """Where the starting parameters came from (file, agent, run, tick)."""
     checkpoint: Path | None = None
@@ -57,11 +62,13 @@ class WorkerConfig:
     join_timeout: float = 10.0
 
 
-def starting_params(path: str, colour: int, agent: int | None = None, replica: int = 0) -> tuple[np.ndarray, dict]:
-    """One agent's table from a params file: `agent` (default: the file's first agent of
-    this colour) of replica `replica`, and the lineage that says so."""
+def starting_params(path: str, colour: int, agent: int | None = None,
+                    replica: int | None = None) -> tuple[np.ndarray, dict]:
+    """One agent's tables from a params file, (k, n_obs, n_actions): `agent` (default: the
+    file's first agent of this colour) of replica `replica` (default: every replica, world b
+    of the run taking replica b mod k), and the lineage that says so."""
     tables = params_file.load(path)
-    if not 0 <= replica < tables.theta.shape[0]:
+    if replica is not None and not 0 <= replica < tables.theta.shape[0]:
         raise params_file.ParamsFileError(f"{path}: no replica {replica} (it has {tables.theta.shape[0]})")
     if agent is None:
         same = np.flatnonzero(tables.colours == colour)
@@ -70,14 +77,22 @@ def starting_params(path: str, colour: int, agent: int | None = None, replica: i
         agent = int(same[0])
     if not 0 <= agent < tables.theta.shape[1]:
         raise params_file.ParamsFileError(f"{path}: no agent {agent} (it has {tables.theta.shape[1]})")
-    return tables.theta[replica, agent], {"parent_file": str(path), "parent_agent": agent, "parent_replica": replica}
+    chosen = tables.theta[:, agent] if replica is None else tables.theta[replica:replica + 1, agent]
+    return chosen, {"parent_file": str(path), "parent_agent": agent,
+                    "parent_replica": "all" if replica is None else replica}
+
+
+def tables_for_worlds(theta: np.ndarray, batch: int) -> np.ndarray:
+    """(k, n_obs, n_actions) tables for `batch` worlds: world b takes table b mod k."""
+    theta = np.asarray(theta, dtype=np.float64)
+    return theta[np.arange(batch) % len(theta)]
 
 
 class Worker:
     def __init__(self, config: WorkerConfig, session) -> None:
         self.config, self.session = config, session
         self.keys = Keys(config.run)
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.lock = threading.Lock()  # the learner: ticks on the main thread, policy queries on zenoh's
         self.lineage = dict(config.lineage)
         self.ticks = 0
         self.last_tick = 0
@@ -88,21 +103,23 @@ class Worker:
         self.agent = self.welcome.agent
         self.checkpoint = None if config.checkpoint is None else \
             Path(str(config.checkpoint).replace("{agent}", str(self.agent)))
-        params = None if config.params is None else np.asarray(config.params, dtype=np.float64)[None]
-        self.step = AgentStep(make_learner(config.learner, 1, self.welcome.world_seed, self.agent, params))
-        self._raw, self._reward = np.zeros(1, dtype=np.int64), np.zeros(1)
+        self.seeds = np.asarray(self.welcome.world_seeds, dtype=np.uint64)
+        self.batch = len(self.seeds)
+        params = None if config.params is None else tables_for_worlds(config.params, self.batch)
+        self.step = AgentStep(make_learner(config.learner, self.batch, self.seeds, self.agent, params))
+        self._raw, self._reward = np.zeros(1, dtype=np.int64), np.zeros(1)  # a world of one: reused
         s, agent = session, self.agent
+        self.inbox = Inbox(s, self.keys.tick(agent), self.keys.tick(agent), 0.5)
         self._declared = [
-            s.declare_subscriber(self.keys.tick(agent), lambda x: self.inbox.put(("tick", x))),
-            s.declare_queryable(self.keys.policy(agent), lambda q: self.inbox.put(("policy", q))),
-            s.liveliness().declare_subscriber(self.keys.world_alive, lambda x: self.inbox.put(("world", x)),
-                                              history=True),
+            s.declare_queryable(self.keys.policy(agent), self._policy),
+            s.liveliness().declare_subscriber(self.keys.world_alive, self.inbox.callback("world"), history=True),
         ]
         self._actions = s.declare_publisher(self.keys.action(agent), congestion_control=RELIABLE)
         self._token = s.liveliness().declare_token(self.keys.alive(agent))  # last: the world attaches us now
 
     def _join(self) -> m.Welcome:
-        request = m.encode(m.JoinRequest(self.config.colour, self.config.learner.name, self.config.label))
+        request = m.encode(m.JoinRequest(self.config.colour, self.config.learner.name, self.config.label,
+                                         m.ANY_BATCH))
         answer = ask(self.session, self.keys.join, request, self.config.join_timeout)
         if answer is not None:
             reply = m.decode(answer, m.Welcome, m.Refused, m.Failed)
@@ -121,86 +138,110 @@ class Worker:
             if stop.is_set():
                 self.reason = "stopped by a signal"
                 break
-            try:
-                kind, payload = self.inbox.get(timeout=0.5)
-            except queue.Empty:
+            item = self.inbox.next(None)
+            if item is None:  # interrupted: look at `stop`
                 continue
-            if kind == "tick":
-                self._tick(payload)
-            elif kind == "policy":
-                self._policy(payload)
-            elif kind == "world" and not str(payload.kind).endswith("PUT"):
+            if item[0] == HOT:
+                with self.lock:
+                    self._tick(item[1])
+            elif not str(item[1].kind).endswith("PUT"):
                 self._world_gone()
 
     def _world_gone(self) -> None:
         """The world's token vanished: a `stop` it sent just before may still be on its way."""
         due = time.monotonic() + 0.5
-        while time.monotonic() < due:
-            try:
-                kind, payload = self.inbox.get(timeout=max(0.0, due - time.monotonic()))
-            except queue.Empty:
-                break
-            if kind == "tick":
-                self._tick(payload)
-                if self.reason:
-                    return
-        self.world_gone = True
-        self.reason = "the world service is gone"
+        while not self.reason and (item := self.inbox.next(due)) is not None:
+            if item[0] == HOT:
+                with self.lock:
+                    self._tick(item[1])
+        if not self.reason:
+            self.world_gone = True
+            self.reason = "the world service is gone"
 
     def _tick(self, sample) -> None:
         try:
-            message = m.decode(sample.payload.to_bytes(), m.Tick, m.Stop)
+            message = m.decode(sample.payload.to_bytes(), m.Tick, m.Ticks, m.Stop)
+            if type(message) is m.Ticks:
+                raw, reward = message.arrays(self.batch)
+            elif type(message) is m.Tick and self.batch == 1:
+                raw, reward = self._raw, self._reward
+                reward[0] = message.reward
+                if message.obs is None:
+                    raw = None
+                else:
+                    raw[0] = message.obs
+            elif type(message) is m.Tick:
+                raise m.ProtocolError("type", f"a tick of one world where this world plays {self.batch}")
         except m.ProtocolError as error:
             log.warning("agent %d: rejected a message on its tick key: %s", self.agent, error)
             return
-        if isinstance(message, m.Stop):
+        if type(message) is m.Stop:
             self.reason = f"stopped by the world: {message.reason}"
             return
-        reward, raw = self._reward, self._raw  # one agent: arrays of one, reused every tick
-        reward[0] = message.reward
-        if message.obs is None:
+        if raw is None:
             self.step.finish(reward)
-            action = None
+            actions = None
         else:
-            raw[0] = message.obs
-            action = int(self.step(raw, reward, message.new_try, message.tick)[0])
+            actions = self.step(raw, reward, message.new_try, message.tick)
             self.ticks += 1
         self.last_tick = message.tick
-        self._actions.put(m.encode(m.Action(self.agent, message.tick, self.welcome.token, action)))
+        self._actions.put(m.encode(m.answer_for(self.agent, message.tick, self.welcome.token, actions, self.batch)))
         if self.checkpoint and self.ticks - self._checkpointed_at >= self.config.checkpoint_every:
             self.save()
 
     def _policy(self, query) -> None:
         try:
             request = m.decode(b"" if query.payload is None else query.payload.to_bytes(), m.PolicyGet, m.PolicySet)
-            if isinstance(request, m.PolicySet):
-                theta = np.frombuffer(request.params, dtype="<f8").reshape(request.shape)
-                self.step.learner.set_params(theta[None])
-                self.lineage = dict(request.lineage)
-                answer: m.Message = m.Done("policy_set", {"agent": self.agent})
-            else:
-                answer = self.policy()
+            self._check_world(request.world)
+            with self.lock:
+                if isinstance(request, m.PolicySet):
+                    self.set_tables(m.tables_of(request.shape, request.params), request.world)
+                    self.lineage = dict(request.lineage)
+                    answer: m.Message = m.Done("policy_set", {"agent": self.agent})
+                else:
+                    answer = self.policy(request.world)
         except (m.ProtocolError, ValueError) as error:
             answer = m.Failed(str(error))
         with query:
             query.reply(self.keys.policy(self.agent), m.encode(answer))
 
-    def policy(self) -> m.Policy:
-        theta = self.step.learner.get_params()[0]
+    def _check_world(self, world: int | None) -> None:
+        if world is not None and world >= self.batch:
+            raise ValueError(f"no world {world}: this agent plays worlds 0..{self.batch - 1}")
+
+    def set_tables(self, theta: np.ndarray, world: int | None) -> None:
+        """Replace one world's table (`world`), or every world's: one table copied to all, or
+        one per world.  Every world's trace restarts (set tables between tries)."""
+        if world is not None and len(theta) != 1:
+            raise ValueError(f"one table for world {world}, got {len(theta)}")
+        if len(theta) not in (1, self.batch):
+            raise ValueError(f"{len(theta)} tables for an agent of {self.batch} worlds: give 1 or {self.batch}")
+        learner = self.step.learner
+        if world is None:
+            learner.set_params(np.broadcast_to(theta, (self.batch, *theta.shape[1:])))
+        else:
+            current = learner.get_params()
+            current[world] = theta[0]
+            learner.set_params(current)
+
+    def policy(self, world: int | None = None) -> m.Policy:
+        theta = self.step.learner.get_params()
+        if world is not None:
+            theta = theta[world:world + 1]
         learner = self.step.learner
         return m.Policy(self.agent, LearnerSpec(learner.name, learner.config()).as_dict(), list(theta.shape),
-                        theta.astype("<f8").tobytes(), self.last_tick, self.lineage)
+                        m.policy_bytes(theta), self.last_tick, self.lineage, world)
 
     # ------------------------------------------------------------ saving and leaving
 
     def tables(self) -> PolicyTables:
         meta = {
             "learned_by": self.config.learner.name, "learner": self.config.learner.as_dict(),
-            "run": self.config.run, "agent": self.agent, "world_seed": self.welcome.world_seed,
+            "run": self.config.run, "agent": self.agent, "world_seeds": [int(s) for s in self.seeds],
             "tick": self.last_tick, "ticks_acted": self.ticks,
             "agents": [{"id": self.agent, "colour": self.config.colour, "lineage": self.lineage}],
         }
-        return PolicyTables(self.step.learner.get_params()[None], [self.config.colour], meta)
+        return PolicyTables(self.step.learner.get_params()[:, None], [self.config.colour], meta)
 
     def save(self) -> Path | None:
         if self.checkpoint is None:
@@ -216,12 +257,20 @@ class Worker:
         self._token.undeclare()
         for declared in self._declared:
             declared.undeclare()
+        self.inbox.close()
 
 
 def run_worker(config: WorkerConfig) -> int:
     """Join, serve, checkpoint and leave; one line on standard error says how it ended."""
     stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    running: list[Worker] = []
+
+    def on_signal(*_) -> None:
+        stop.set()
+        for worker in running:  # the main thread may be waiting for a tick
+            worker.inbox.interrupt()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with open_session(config.listen, config.connect) as session:
             try:
@@ -229,6 +278,7 @@ def run_worker(config: WorkerConfig) -> int:
             except WorkerError as error:
                 print(f"igrl worker: error: {error}", file=sys.stderr)
                 return 3
+            running.append(worker)
             began = time.monotonic()
             try:
                 worker.serve(stop)

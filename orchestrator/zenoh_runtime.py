@@ -1,5 +1,6 @@
-"""The multi-process runtime: a world service and one worker process per agent, over
-zenoh, behind the same interface as the in-process runtime (`orchestrator.runtime`).
+"""The multi-process runtime: a world service of B worlds and one worker process per agent
+(playing it in all B worlds), over zenoh, behind the same interface as the in-process
+runtime (`orchestrator.runtime`).
 
 The orchestrator holds no world and no learner: it starts the processes, sends control
 requests to the world (configure, try, flush, remove, shutdown), and reads parameters from
@@ -22,7 +23,7 @@ from agent_worker.params import PolicyTables
 from agent_worker.registry import LearnerSpec
 from protocol import messages as m
 from protocol.keys import Keys
-from protocol.seeds import world_seed
+from protocol.seeds import world_seeds
 from protocol.session import ANY_LOOPBACK_PORT, ask, open_session
 from world_service.maps import WorldMap, render_map
 from world_service.rules import Rules
@@ -37,15 +38,14 @@ class RuntimeFailure(RuntimeError):
 
 
 class ZenohRuntime:
-    """One world over zenoh; see `orchestrator.runtime.Runtime`."""
-
-    batch = 1
+    """`batch` worlds over zenoh, from world `world` of the run seed; see `orchestrator.runtime.Runtime`."""
 
     def __init__(self, run: str, seed: int, rules: Rules, run_dir: Path, endpoint: str, world: int = 0,
                  deadline: float = 2.0, max_misses: int = 3, checkpoint_every: int = 10_000,
-                 view: bool = False, listen: str = ANY_LOOPBACK_PORT) -> None:
+                 view: bool = False, listen: str = ANY_LOOPBACK_PORT, batch: int = 1) -> None:
         self.keys, self.run, self.endpoint = Keys(run), run, endpoint
-        self.seeds = np.array([world_seed(seed, world)], dtype=np.uint64)
+        self.batch = batch
+        self.seeds = world_seeds(seed, batch, world)
         self.deadline = deadline
         self.run_dir = Path(run_dir)
         self.checkpoint_every = checkpoint_every
@@ -55,7 +55,8 @@ class ZenohRuntime:
         self._workers: dict[int, Child] = {}
         self._events: queue.SimpleQueue = queue.SimpleQueue()
         self._launched = 0
-        world_args = ["--run", run, "--seed", str(seed), "--world", str(world), "--listen", endpoint,
+        world_args = ["--run", run, "--seed", str(seed), "--world", str(world), "--batch", str(batch),
+                      "--listen", endpoint,
                       "--deadline", str(deadline), "--max-misses", str(max_misses),
                       "--fusion-reward", repr(rules.fusion_reward), "--respawn-delay", str(rules.respawn_delay),
                       "--log-level", "info"]
@@ -139,6 +140,7 @@ class ZenohRuntime:
             start = self.run_dir / "starts" / f"{label}.npz"
             start.parent.mkdir(parents=True, exist_ok=True)
             params_file.save(start, PolicyTables(np.asarray(params)[:, None], [colour], {"lineage": lineage or {}}))
+            # one table per world: the file's replica b is world b's
             args += ["--params", str(start), "--params-agent", "0"]
         child = self.processes.start(f"agent-{label}", "agent_worker", args)
         due = time.monotonic() + START_TIMEOUT
@@ -161,23 +163,25 @@ class ZenohRuntime:
     def run_try(self, ticks: int, start: WorldMap | None) -> np.ndarray:
         result = self.control("try", timeout=60.0 + 2 * ticks * self.deadline, ticks=ticks,
                               map=None if start is None else render_map(start))
-        fusions = result["fusions"]
-        if len(fusions) != ticks:
-            raise RuntimeFailure(f"the world played {len(fusions)} of {ticks} ticks (it is shutting down)")
-        return np.asarray(fusions, dtype=np.int64)[None, :]
+        played = result["ticks"]
+        if played != ticks:
+            raise RuntimeFailure(f"the world played {played} of {ticks} ticks (it is shutting down)")
+        fusions = np.frombuffer(result["fusions"], dtype="<u4").reshape(ticks, self.batch)
+        return fusions.T.astype(np.int64)
 
     def params(self, agent: int) -> np.ndarray:
         self.control("flush", timeout=10.0 + 2 * self.deadline)
-        return self.policy(agent)[None]
+        return self.policy(agent)
 
-    def policy(self, agent: int, timeout: float = 10.0) -> np.ndarray:
-        """The current table of a live agent, asked from its worker."""
-        answer = ask(self.session, self.keys.policy(agent), m.encode(m.PolicyGet()), timeout)
+    def policy(self, agent: int, timeout: float = 10.0, world: int | None = None) -> np.ndarray:
+        """The current tables of a live agent, (batch, n_obs, n_actions) (or of one world), asked
+        from its worker."""
+        answer = ask(self.session, self.keys.policy(agent), m.encode(m.PolicyGet(world)), timeout)
         if answer is not None:
             reply = m.decode(answer, m.Policy, m.Failed)
             if isinstance(reply, m.Failed):
                 raise RuntimeFailure(f"agent {agent} refused to give its policy: {reply.reason}")
-            return np.frombuffer(reply.params, dtype="<f8").reshape(reply.shape).copy()
+            return reply.tables()
         raise RuntimeFailure(f"agent {agent} did not answer a policy request within {timeout:g} s")
 
     def close(self) -> None:

@@ -1,7 +1,10 @@
 """Every message of the runtime as a small named type, and the one codec (msgpack).
 
 A message on the wire is a msgpack map with the protocol version under "v", the message
-type under "type", and the type's fields (docs/protocol.md lists them all).  `decode`
+type under "type", and the type's fields (docs/protocol.md lists them all).  A world of
+B > 1 worlds trades one `ticks` / `actions` message per agent and tick whose per-world
+fields are packed binary arrays (`obs` uint16, `reward` float64, `actions` uint8, little-
+endian, one entry per world); a world of one keeps the scalar `tick` / `action`.  `decode`
 turns any payload into a message of an accepted type or raises ProtocolError, whose
 `kind` says why (the world counts rejections by kind):
 
@@ -23,9 +26,17 @@ from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
 import msgpack
+import numpy as np
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
+"""2: worlds batched (join `batch`, welcome `world_seeds`, `ticks` / `actions`, tables per world)."""
 MAX_MESSAGE_BYTES = 1 << 16
+MAX_TABLE_BYTES = 1 << 26
+"""The limit of the messages that carry tables or a try's fusions (policy, policy_set, done)."""
+MAX_BATCH = 4096
+"""Worlds one world service runs at most: a `ticks` message stays under MAX_MESSAGE_BYTES."""
+ANY_BATCH = 0
+"""A join's batch for an agent that plays as many worlds as the world has (igrl's worker)."""
 REJECTION_KINDS = ("garbage", "oversized", "version", "type", "field", "agent", "token", "stale")
 COLOURS = ("yellow", "blue")
 YELLOW, BLUE = 0, 1  # colours on the wire: indices into COLOURS
@@ -104,16 +115,24 @@ def _table(d: dict, name: str) -> dict:
 
 def _bytes(d: dict, name: str) -> bytes:
     value = _get(d, name)
-    if not isinstance(value, bytes):
+    if type(value) is not bytes:
         raise ProtocolError("field", f"{name!r} must be binary")
     return value
 
 
-def _ints(d: dict, name: str, low: int, high: int, longest: int) -> list[int]:
+def _optional_bytes(d: dict, name: str) -> bytes | None:
+    return None if d.get(name, _MISSING) is None else _bytes(d, name)
+
+
+def _seeds(d: dict, name: str) -> list[int]:
+    return _ints(d, name, 0, U64, MAX_BATCH, shortest=1)
+
+
+def _ints(d: dict, name: str, low: int, high: int, longest: int, shortest: int = 0) -> list[int]:
     value = _get(d, name)
-    if not isinstance(value, list) or len(value) > longest or not all(
+    if type(value) is not list or not shortest <= len(value) <= longest or not all(
             type(v) is int and low <= v <= high for v in value):
-        raise ProtocolError("field", f"{name!r} must be a list of at most {longest} integers in {low}..{high}")
+        raise ProtocolError("field", f"{name!r} must be a list of {shortest} to {longest} integers in {low}..{high}")
     return value
 
 
@@ -130,6 +149,7 @@ _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 @dataclass(slots=True)
 class Message:
     TYPE: ClassVar[str] = ""
+    MAX_BYTES: ClassVar[int] = MAX_MESSAGE_BYTES
 
     @classmethod
     def read(cls, d: dict) -> Message:
@@ -152,10 +172,12 @@ class JoinRequest(Message):
     colour: int
     learner: str
     label: str = ""
+    batch: int = 1
+    """The worlds the agent plays at once: the world's batch, or ANY_BATCH."""
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "colour", 0, 1), _str(d, "learner"), _str(d, "label"))
+        return cls(_int(d, "colour", 0, 1), _str(d, "learner"), _str(d, "label"), _int(d, "batch", 0, MAX_BATCH))
 
 
 @dataclass(slots=True)
@@ -167,14 +189,15 @@ class Welcome(Message):
     colour: int
     token: str
     run: str
-    world_seed: int
+    world_seeds: list
+    """One seed per world, in world order: the batch is their number."""
     tick: int
     rules: dict = field(default_factory=dict)
 
     @classmethod
     def read(cls, d):
         return cls(_int(d, "agent", 0, I63), _int(d, "colour", 0, 1), _str(d, "token", 64), _str(d, "run", 64),
-                   _int(d, "world_seed", 0, U64), _int(d, "tick", 0, I63), _table(d, "rules"))
+                   _seeds(d, "world_seeds"), _int(d, "tick", 0, I63), _table(d, "rules"))
 
 
 @dataclass(slots=True)
@@ -224,6 +247,82 @@ class Action(Message):
 
 
 @dataclass(slots=True)
+class Ticks(Message):
+    """world of B > 1 worlds -> one agent (agent/<id>/tick): a Tick for every world at once,
+    `obs` (nil for a reward-only tick) as B uint16 and `reward` as B float64, little-endian."""
+
+    TYPE: ClassVar[str] = "ticks"
+    tick: int
+    obs: bytes | None
+    reward: bytes
+    new_try: bool
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "tick", 0, I63), _optional_bytes(d, "obs"), _bytes(d, "reward"), _bool(d, "new_try"))
+
+    def arrays(self, batch: int) -> tuple[np.ndarray | None, np.ndarray]:
+        """(obs as int64 or None, rewards as float64), each of `batch` worlds, or ProtocolError."""
+        if len(self.reward) != 8 * batch or (self.obs is not None and len(self.obs) != 2 * batch):
+            raise ProtocolError("field", f"a ticks message of this world holds {batch} observations (uint16) and "
+                                f"{batch} rewards (float64)")
+        reward = np.frombuffer(self.reward, dtype="<f8")
+        if not np.isfinite(reward).all():
+            raise ProtocolError("field", "'reward' holds a non-finite number")
+        if self.obs is None:
+            return None, reward
+        obs = np.frombuffer(self.obs, dtype="<u2").astype(np.int64)
+        if obs.max() > 1023:
+            raise ProtocolError("field", "'obs' holds an observation over 1023")
+        return obs, reward
+
+
+@dataclass(slots=True)
+class Actions(Message):
+    """agent -> world of B > 1 worlds (agent/<id>/action): the answer to a `ticks`, one action
+    per world as B uint8 (nil answers a reward-only tick)."""
+
+    TYPE: ClassVar[str] = "actions"
+    agent: int
+    tick: int
+    token: str
+    actions: bytes | None
+
+    @classmethod
+    def read(cls, d):
+        return cls(_int(d, "agent", 0, I63), _int(d, "tick", 0, I63), _str(d, "token", 64),
+                   _optional_bytes(d, "actions"))
+
+
+def tick_for(tick: int, obs: np.ndarray | None, reward: np.ndarray, new_try: bool) -> Tick | Ticks:
+    """What the world sends one agent: a `tick` in a world of one, a `ticks` in a batch."""
+    if len(reward) == 1:
+        return Tick(tick, None if obs is None else int(obs[0]), float(reward[0]), new_try)
+    return Ticks(tick, None if obs is None else obs.astype("<u2").tobytes(), reward.astype("<f8").tobytes(), new_try)
+
+
+def answer_for(agent: int, tick: int, token: str, actions: np.ndarray | None, batch: int) -> Action | Actions:
+    """An agent's answer to `tick_for`'s message, in the same form."""
+    if batch == 1:
+        return Action(agent, tick, token, None if actions is None else int(actions[0]))
+    return Actions(agent, tick, token, None if actions is None else actions.astype(np.uint8).tobytes())
+
+
+def actions_of(message: Action | Actions, batch: int) -> np.ndarray | None:
+    """The world actions of an answer, (batch,) int64, or None for an acknowledgement."""
+    if type(message) is Action:
+        return None if message.action is None else np.array([message.action], dtype=np.int64)
+    if message.actions is None:
+        return None
+    if len(message.actions) != batch:
+        raise ProtocolError("field", f"'actions' must hold {batch} actions (uint8), got {len(message.actions)} bytes")
+    actions = np.frombuffer(message.actions, dtype=np.uint8)
+    if actions.max() > 3:
+        raise ProtocolError("field", "'actions' holds an action over 3")
+    return actions.astype(np.int64)
+
+
+@dataclass(slots=True)
 class Leave(Message):
     """agent -> world (agent/<id>/action): the agent leaves; its cell is freed at the next tick."""
 
@@ -254,10 +353,12 @@ class PolicyGet(Message):
     """anyone -> worker (query on agent/<id>/policy): send the current parameters."""
 
     TYPE: ClassVar[str] = "policy_get"
+    world: int | None = None
+    """One world's table, or every world's (None)."""
 
     @classmethod
     def read(cls, d):
-        return cls()
+        return cls(_optional_int(d, "world", 0, MAX_BATCH - 1))
 
 
 @dataclass(slots=True)
@@ -265,13 +366,17 @@ class PolicySet(Message):
     """orchestrator -> worker (query on agent/<id>/policy): replace the parameters."""
 
     TYPE: ClassVar[str] = "policy_set"
+    MAX_BYTES: ClassVar[int] = MAX_TABLE_BYTES
     shape: list
+    """[k, n_obs, n_actions]: k = 1 for one table (world `world`, or every world), k = B for one per world."""
     params: bytes
     lineage: dict = field(default_factory=dict)
+    world: int | None = None
 
     @classmethod
     def read(cls, d):
-        return cls(_ints(d, "shape", 1, 1 << 20, 2), _bytes(d, "params"), _table(d, "lineage"))
+        return cls(_ints(d, "shape", 1, 1 << 20, 3, shortest=3), _bytes(d, "params"), _table(d, "lineage"),
+                   _optional_int(d, "world", 0, MAX_BATCH - 1))
 
 
 @dataclass(slots=True)
@@ -280,17 +385,38 @@ class Policy(Message):
     shape (n_obs, n_actions), row by row, with what made them."""
 
     TYPE: ClassVar[str] = "policy"
+    MAX_BYTES: ClassVar[int] = MAX_TABLE_BYTES
     agent: int
     learner: dict
     shape: list
+    """[k, n_obs, n_actions]: k = 1 for the world asked for, the batch for every world."""
     params: bytes
     tick: int
     lineage: dict = field(default_factory=dict)
+    world: int | None = None
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "agent", 0, I63), _table(d, "learner"), _ints(d, "shape", 1, 1 << 20, 2),
-                   _bytes(d, "params"), _int(d, "tick", 0, I63), _table(d, "lineage"))
+        return cls(_int(d, "agent", 0, I63), _table(d, "learner"), _ints(d, "shape", 1, 1 << 20, 3, shortest=3),
+                   _bytes(d, "params"), _int(d, "tick", 0, I63), _table(d, "lineage"),
+                   _optional_int(d, "world", 0, MAX_BATCH - 1))
+
+    def tables(self) -> np.ndarray:
+        """The tables, (k, n_obs, n_actions) float64, or ProtocolError."""
+        return tables_of(self.shape, self.params)
+
+
+def tables_of(shape: list, params: bytes) -> np.ndarray:
+    """float64 little-endian tables of `shape` from `params`, checked."""
+    if len(params) != 8 * math.prod(shape):
+        raise ProtocolError("field", f"'params' must hold {math.prod(shape)} float64 for shape {shape}, "
+                            f"got {len(params)} bytes")
+    return np.frombuffer(params, dtype="<f8").reshape(shape).copy()
+
+
+def policy_bytes(theta: np.ndarray) -> bytes:
+    """Tables as `params` bytes (float64 little-endian, row by row)."""
+    return np.ascontiguousarray(theta, dtype="<f8").tobytes()
 
 
 CONTROL_OPS = ("configure", "try", "flush", "status", "remove", "view", "shutdown")
@@ -317,6 +443,7 @@ class Done(Message):
     """world -> orchestrator (reply to control): the operation's result."""
 
     TYPE: ClassVar[str] = "done"
+    MAX_BYTES: ClassVar[int] = MAX_TABLE_BYTES
     op: str
     result: dict = field(default_factory=dict)
 
@@ -389,8 +516,8 @@ class View(Message):
 
 
 TYPES: dict[str, type[Message]] = {
-    cls.TYPE: cls for cls in (JoinRequest, Welcome, Refused, Tick, Action, Leave, Stop, PolicyGet, PolicySet,
-                              Policy, Control, Done, Failed, Metrics, Event, View)
+    cls.TYPE: cls for cls in (JoinRequest, Welcome, Refused, Tick, Action, Ticks, Actions, Leave, Stop, PolicyGet,
+                              PolicySet, Policy, Control, Done, Failed, Metrics, Event, View)
 }
 
 # ------------------------------------------------------------------ codec
@@ -407,9 +534,11 @@ def encode(message: Message) -> bytes:
 
 
 def decode(payload: bytes, *accepted: type[Message]) -> Message:
-    """Bytes -> a message of one of the accepted types, or ProtocolError."""
-    if len(payload) > MAX_MESSAGE_BYTES:
-        raise ProtocolError("oversized", f"{len(payload)} bytes, more than {MAX_MESSAGE_BYTES}")
+    """Bytes -> a message of one of the accepted types, or ProtocolError.  The size limit is the
+    largest of the accepted types' (MAX_MESSAGE_BYTES, or MAX_TABLE_BYTES for tables)."""
+    limit = max((t.MAX_BYTES for t in accepted), default=MAX_MESSAGE_BYTES)
+    if len(payload) > limit:
+        raise ProtocolError("oversized", f"{len(payload)} bytes, more than {limit}")
     try:
         data = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as error:  # msgpack raises many kinds on junk

@@ -7,6 +7,7 @@ import logging
 import sys
 
 from protocol.arguments import endpoint, float_in, int_in, run_id
+from protocol.messages import MAX_BATCH
 from protocol.session import DEFAULT_ENDPOINT
 
 from .rules import Rules
@@ -46,7 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", type=run_id, default="main", help="run id (default %(default)s)")
     parser.add_argument("--seed", type=int_in(0, 2**64 - 1), default=0, help="run seed (default %(default)s)")
     parser.add_argument("--world", type=int_in(0, 2**32), default=0,
-                        help="which world of the run seed (default %(default)s)")
+                        help="the first world of the run seed this service plays (default %(default)s)")
+    parser.add_argument("--batch", type=int_in(1, MAX_BATCH), default=1,
+                        help="independent worlds played in lockstep, every agent in all of them (default %(default)s)")
     parser.add_argument("--width", type=int_in(3, 2048), default=8, help="grid width (default %(default)s)")
     parser.add_argument("--height", type=int_in(3, 2048), default=8, help="grid height (default %(default)s)")
     parser.add_argument("--cubes", type=int_in(0), default=2, help="cubes, half of each colour (default %(default)s)")
@@ -67,8 +70,8 @@ def config_from(args: argparse.Namespace) -> WorldConfig:
     listen, connect = endpoints(args)
     if args.cubes > (args.width - 2) * (args.height - 2):
         raise ValueError(f"{args.cubes} cubes do not fit the inner cells of {args.width}x{args.height}")
-    return WorldConfig(args.run, args.seed, args.world, args.width, args.height, args.cubes, rules_from(args),
-                       args.deadline, args.max_misses, listen, connect, args.free_run, args.view)
+    return WorldConfig(args.run, args.seed, args.world, args.batch, args.width, args.height, args.cubes,
+                       rules_from(args), args.deadline, args.max_misses, listen, connect, args.free_run, args.view)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,18 +1,19 @@
-"""The world service: one world (B = 1) in lockstep over zenoh, wrapping the same engine
-and perception as the in-process runtime (docs/protocol.md has the sequences).
+"""The world service: B worlds in lockstep over zenoh, driving the same lockstep core as
+the in-process runtime (`world_service.lockstep`; docs/protocol.md has the sequences).
 
-Everything arrives in one inbox, fed by zenoh callbacks that only enqueue: join and
-control queries, agents' actions and leaves, agents' liveliness.  The main thread takes
-from it.  A tick, while a try is played:
+Everything arrives in one inbox (`protocol.inbox`): agents' actions and leaves, which the
+main thread receives itself from a zenoh FIFO channel, and join and control queries and
+agents' liveliness, which zenoh callbacks only enqueue.  A tick, while a try is played:
 
     at the tick boundary: welcome joins, attach agents that are ready, free the cells of
                           agents that left
-    send each attached agent its own Tick (raw perception, reward of its last action,
-                          whether a try begins)
+    send each attached agent its own tick (its raw perception and the reward of its last
+                          action in every world, whether a try begins): one message per
+                          agent, packed arrays when B > 1
     wait for every attached agent's Action, until the deadline; a late agent does not act
                           this tick (like a fused agent) and is detached after
                           `max_misses` misses in a row
-    resolve the tick with the engine
+    resolve the tick with the engine: one kernel call over the B worlds
 
 A malformed, stale or forged message is rejected, logged and counted by kind (metrics):
 it never changes the world.
@@ -21,7 +22,6 @@ it never changes the world.
 from __future__ import annotations
 
 import logging
-import queue
 import secrets
 import signal
 import threading
@@ -32,13 +32,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from protocol import messages as m
+from protocol.inbox import HOT, Inbox
 from protocol.keys import Keys
-from protocol.seeds import world_seed
+from protocol.seeds import world_seeds
 from protocol.session import RELIABLE, open_session
 
-from .engine import NO_ACTION, CubeWorld
+from .engine import CubeWorld
+from .lockstep import Lockstep
 from .maps import MapError, parse_map, render_map
-from .perception import perceive
 from .rules import Rules, alternating_colours, fits
 
 log = logging.getLogger("igrl.world")
@@ -53,8 +54,9 @@ class WorldConfig:
 
     run: str = "main"
     seed: int = 0
-    """Run seed; this world plays world `world` of it (protocol.seeds.world_seed)."""
+    """Run seed; this service plays worlds world .. world + batch - 1 of it (protocol.seeds)."""
     world: int = 0
+    batch: int = 1
     width: int = 8
     height: int = 8
     cubes: int = 2
@@ -83,8 +85,6 @@ class Agent:
     welcomed: float
     attached: bool = False
     ready: bool = False
-    owed: float = 0.0  # reward of its last action, not yet sent
-    new_try: bool = True
     misses: int = 0
     publisher: object = None
 
@@ -93,13 +93,14 @@ class WorldService:
     def __init__(self, config: WorldConfig, session) -> None:
         self.config, self.session = config, session
         self.keys = Keys(config.run)
-        self.world_seed = world_seed(config.seed, config.world)
-        self.engine = CubeWorld(config.width, config.height, [self.world_seed], [],
-                                alternating_colours(config.cubes), config.rules)
+        self.world_seeds = world_seeds(config.seed, config.batch, config.world)
+        self.core = Lockstep(CubeWorld(config.width, config.height, self.world_seeds, [],
+                                       alternating_colours(config.cubes), config.rules))
+        self.batch = config.batch
+        self._answers = (m.Action, m.Leave) if self.batch == 1 else (m.Actions, m.Leave)
         self.agents: dict[int, Agent] = {}
         self._roster: list[Agent] = []  # the attached agents, by id
         self._action_keys: dict[str, int] = {}  # their action keys, parsed once
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.rejections: Counter = Counter()
         self.fusions = 0
         self.missed = 0
@@ -114,22 +115,28 @@ class WorldService:
         self._metrics_at = time.monotonic()
         self._ticks_since = 0
         s = session
+        self.inbox = Inbox(s, self.keys.every_action, self.keys.action("wake"),
+                           min(0.2, max(0.001, config.deadline / 4)))
         self._declared = [
-            s.declare_queryable(self.keys.join, lambda q: self.inbox.put(("join", q))),
-            s.declare_queryable(self.keys.control, lambda q: self.inbox.put(("control", q))),
-            s.declare_subscriber(self.keys.every_action, lambda x: self.inbox.put(("action", x))),
-            s.liveliness().declare_subscriber(self.keys.every_alive, lambda x: self.inbox.put(("alive", x))),
+            s.declare_queryable(self.keys.join, self.inbox.callback("join")),
+            s.declare_queryable(self.keys.control, self.inbox.callback("control")),
+            s.liveliness().declare_subscriber(self.keys.every_alive, self.inbox.callback("alive")),
         ]
         self._metrics = s.declare_publisher(self.keys.metrics)
         self._events = s.declare_publisher(self.keys.events, congestion_control=RELIABLE)
         self._view = s.declare_publisher(self.keys.view)
         self._token = s.liveliness().declare_token(self.keys.world_alive)
 
+    @property
+    def engine(self) -> CubeWorld:
+        return self.core.world
+
     # ------------------------------------------------------------ the main loop
 
     def serve(self) -> None:
         """Handle requests until shut down (a control request, or `stopping` set)."""
-        log.info("world %s listening (world seed %d)", self.config.run, self.world_seed)
+        log.info("world %s listening (%d worlds, first world seed %d)", self.config.run, self.batch,
+                 int(self.world_seeds[0]))
         while not self.stopping.is_set():
             if self.config.free_run and self._attached() and not self._deferred:
                 self._play_try(self.config.free_run, None)
@@ -137,9 +144,8 @@ class WorldService:
             if self._deferred:
                 self._handle(self._deferred.pop(0))
                 continue
-            try:
-                item = self.inbox.get(timeout=0.2)
-            except queue.Empty:
+            item = self.inbox.next(time.monotonic() + 0.2)
+            if item is None:
                 self._boundary()
                 self._publish_metrics()
                 continue
@@ -150,6 +156,7 @@ class WorldService:
     def close(self) -> None:
         for declared in self._declared:
             declared.undeclare()
+        self.inbox.close()
         self._token.undeclare()
 
     def _handle(self, item) -> None:
@@ -163,7 +170,7 @@ class WorldService:
             self._join(payload)
         elif kind == "alive":
             self._alive(payload)
-        elif kind == "action":
+        elif kind == HOT:
             self._agent_message(payload, None, None)
 
     def _attached(self) -> list[Agent]:
@@ -178,6 +185,11 @@ class WorldService:
             self._reject(error, "join")
             _reply(query, self.keys.join, m.Failed(str(error)))
             return
+        if request.batch not in (self.batch, m.ANY_BATCH):
+            _reply(query, self.keys.join, m.Refused(
+                f"this world plays {self.batch} worlds at once and an agent plays its part in all of them: join "
+                f"with batch = {self.batch} (this join has {request.batch}; docs/protocol.md, section 5)"))
+            return
         present = len(self.agents)
         free = self.engine.width * self.engine.height - self.engine.n_cubes - present
         if self.stopping.is_set() or present >= MAX_AGENTS or free < 1:
@@ -189,7 +201,8 @@ class WorldService:
         self.agents[agent.id] = agent
         log.info("agent %d (%s, %s, %r) welcomed", agent.id, m.COLOURS[agent.colour], agent.learner, agent.label)
         _reply(query, self.keys.join, m.Welcome(agent.id, agent.colour, agent.token, self.config.run,
-                                                self.world_seed, self.engine.tick, asdict(self.config.rules)))
+                                                [int(s) for s in self.world_seeds], self.engine.tick,
+                                                asdict(self.config.rules)))
 
     def _next_id(self) -> int:
         return max(self.engine.n_agents, max(self.agents, default=-1) + 1)
@@ -212,8 +225,8 @@ class WorldService:
                 continue
             if not agent.ready or agent.id != self.engine.n_agents:
                 return
-            self.engine.add_agent(agent.colour)
-            agent.attached, agent.new_try, agent.misses = True, True, 0
+            self.core.add_agent(agent.colour)  # its first tick begins a try
+            agent.attached, agent.misses = True, 0
             self._roster.append(agent)
             self._action_keys[self.keys.action(agent.id)] = agent.id
             agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
@@ -226,8 +239,8 @@ class WorldService:
             if agent.attached or agent.ready or now - agent.welcomed < READY_TIMEOUT:
                 continue
             if agent.id == self.engine.n_agents:
-                self.engine.add_agent(agent.colour)
-                self.engine.remove_agent(agent.id)
+                self.core.add_agent(agent.colour)
+                self.core.remove_agent(agent.id)
                 del self.agents[agent.id]
                 log.warning("agent %d never got ready; its id is given up", agent.id)
 
@@ -246,13 +259,13 @@ class WorldService:
         if agent.attached:
             self._roster.remove(agent)
             self._action_keys.pop(self.keys.action(agent.id), None)
-            self.engine.remove_agent(agent.id)
+            self.core.remove_agent(agent.id)
             if kind != "left" and agent.publisher is not None:
                 agent.publisher.put(m.encode(m.Stop(reason)))
             agent.publisher.undeclare()
         elif agent.id == self.engine.n_agents:  # welcomed, never attached: give up the slot
-            self.engine.add_agent(agent.colour)
-            self.engine.remove_agent(agent.id)
+            self.core.add_agent(agent.colour)
+            self.core.remove_agent(agent.id)
         log.info("agent %d %s: %s", agent.id, kind, reason)
         self._event(kind, agent, reason)
 
@@ -265,11 +278,11 @@ class WorldService:
         """After `stop`, give the agents a moment to go (their tokens vanish) before the world's
         own token does: a worker then sees its `stop` before it sees the world gone."""
         waiting, due = {self.keys.alive(a) for a in self._stopped}, time.monotonic() + timeout
-        while waiting and time.monotonic() < due:
-            try:
-                kind, payload = self.inbox.get(timeout=max(0.0, due - time.monotonic()))
-            except queue.Empty:
+        while waiting:
+            item = self.inbox.next(due)
+            if item is None:
                 break
+            kind, payload = item
             if kind == "alive" and not str(payload.kind).endswith("PUT"):
                 waiting.discard(str(payload.key_expr))
 
@@ -278,7 +291,7 @@ class WorldService:
     def _agent_message(self, sample, tick: int | None, answers: dict | None) -> None:
         """An action or a leave; `answers` collects the actions of tick `tick`, if one is played."""
         try:
-            message = m.decode(_sample_payload(sample), m.Action, m.Leave)
+            message = m.decode(_sample_payload(sample), *self._answers)
             agent = self.agents.get(message.agent)
             key = str(sample.key_expr)
             if (self._action_keys.get(key) if key in self._action_keys else self.keys.agent_of(key)) != message.agent \
@@ -293,9 +306,10 @@ class WorldService:
             if message.tick != tick or expected not in (WAIT, ACK):
                 raise m.ProtocolError("stale", f"action of agent {message.agent} for tick {message.tick}, "
                                       "not awaited now")
-            if (message.action is None) != (expected == ACK):
+            actions = m.actions_of(message, self.batch)
+            if (actions is None) != (expected == ACK):
                 raise m.ProtocolError("field", "an action answers a perception; None answers a reward only")
-            answers[message.agent] = message.action
+            answers[message.agent] = actions
         except m.ProtocolError as error:
             self._reject(error, str(sample.key_expr))
 
@@ -308,14 +322,10 @@ class WorldService:
         self._awaiting = answers
         due = time.monotonic() + self.config.deadline
         while any(isinstance(v, str) for v in answers.values()):
-            left = due - time.monotonic()
-            if left <= 0:
+            item = self.inbox.next(due)
+            if item is None:
                 break
-            try:
-                item = self.inbox.get(timeout=left)
-            except queue.Empty:
-                break
-            if item[0] == "action":
+            if item[0] == HOT:
                 self._agent_message(item[1], tick, answers)
             else:
                 self._handle(item)
@@ -323,22 +333,18 @@ class WorldService:
 
     # ------------------------------------------------------------ playing
 
-    def _play_try(self, ticks: int, start) -> list[int]:
-        """A try of `ticks` ticks from a map (None: random placement); fusions per tick."""
+    def _play_try(self, ticks: int, start) -> np.ndarray:
+        """A try of `ticks` ticks from a map (None: random placement); fusions per tick and world."""
         self._boundary()
         self._playing = True
         try:
-            if start is None:
-                self.engine.place_randomly()
-            else:  # agents may have joined or left by hand (igrl attach): the map places those it has
-                self.engine.load_map(start, agents_may_differ=True)
-            for agent in self._attached():
-                agent.new_try = True
-            fusions = []
-            for _ in range(ticks):
+            # agents may have joined or left by hand (igrl attach): a map places those it has
+            self.core.begin_try(start, agents_may_differ=True)
+            fusions = np.zeros((ticks, self.batch), dtype=np.int64)
+            for t in range(ticks):
                 if self.stopping.is_set():
-                    break
-                fusions.append(self._tick())
+                    return fusions[:t]
+                fusions[t] = self._tick()
             return fusions
         finally:
             self._playing = False
@@ -355,37 +361,35 @@ class WorldService:
             self._expire_pending()
             self._attach_ready()
 
-    def _tick(self) -> int:
+    def _tick(self) -> np.ndarray:
         self._boundary()
         agents = [a for a in self._roster if a.id not in self._leaving] if self._leaving else self._roster
-        tick = self.engine.tick
-        raw = perceive(self.engine).raw[0].tolist()
+        core = self.core
+        tick = core.tick
+        raw = core.perceive()
         answers = {}
         for agent in agents:
-            agent.publisher.put(m.encode(m.Tick(tick, raw[agent.id], agent.owed, agent.new_try)))
-            agent.owed, agent.new_try = 0.0, False
-            answers[agent.id] = WAIT
+            a = agent.id
+            agent.publisher.put(m.encode(m.tick_for(tick, raw[:, a], core.owed(a), core.starts(a))))
+            answers[a] = WAIT
         self._collect(tick, answers)
-        actions = np.full((1, self.engine.n_agents), NO_ACTION, dtype=np.int64)
+        actions = core.no_actions()
         for agent_id, action in answers.items():
             agent = self.agents.get(agent_id)
             if agent is None or agent_id in self._leaving:
                 continue
-            if action == WAIT:
+            if type(action) is str:  # WAIT: no answer in time
                 self._missed(agent)
             else:
-                actions[0, agent_id] = action
+                actions[:, agent_id] = action
                 agent.misses = 0
-        result = self.engine.step(actions)
-        rewards = result.rewards[0].tolist()
-        for agent in self._roster:
-            agent.owed = rewards[agent.id]
-        fusions = int(result.fusions[0])
-        self.fusions += fusions
-        self._window.append(fusions)
+        fusions = core.resolve(actions)
+        total = int(fusions.sum())
+        self.fusions += total
+        self._window.append(total)
         self._ticks_since += 1
         if self.view:
-            self._view.put(m.encode(m.View(self.engine.tick, render_map(self.engine.snapshot()))))
+            self._view.put(m.encode(m.View(self.engine.tick, render_map(self.engine.snapshot(0)))))
         self._publish_metrics()
         return fusions
 
@@ -399,8 +403,7 @@ class WorldService:
         """Send every attached agent the reward of its last action, and wait for the acks."""
         answers = {}
         for agent in self._attached():
-            agent.publisher.put(m.encode(m.Tick(self.engine.tick, None, agent.owed, False)))
-            agent.owed = 0.0
+            agent.publisher.put(m.encode(m.tick_for(self.engine.tick, None, self.core.owed(agent.id), False)))
             answers[agent.id] = ACK
         self._playing = True
         try:
@@ -416,7 +419,7 @@ class WorldService:
             return
         rate = self._ticks_since / (now - self._metrics_at)
         window = self._window[-1000:]
-        efficiency = 1000.0 * sum(window) / len(window) if window else None
+        efficiency = 1000.0 * sum(window) / len(window) / self.batch if window else None
         self._metrics.put(m.encode(m.Metrics(self.engine.tick, self.fusions, rate, len(self._attached()),
                                              dict(self.rejections), self.missed, efficiency)))
         self._window = window
@@ -445,26 +448,27 @@ class WorldService:
             raise ValueError("cube colours are 0 (yellow) or 1 (blue)")
         if not fits(width, height, len(self._attached()), len(cubes)):
             raise ValueError(f"{len(self._attached())} agents and {len(cubes)} cubes do not fit {width}x{height}")
-        self.engine = self.engine.resized(width, height, cubes)
-        if args.get("tick") is not None:
-            self.engine.tick = int(args["tick"])
+        self.core.resize(width, height, cubes, None if args.get("tick") is None else int(args["tick"]))
         return {"tick": self.engine.tick}
 
     def _op_try(self, args: dict) -> dict:
         ticks = int(args["ticks"])
-        if not 1 <= ticks <= 10_000_000:
-            raise ValueError(f"a try lasts 1..10000000 ticks, got {ticks}")
+        longest = min(10_000_000, m.MAX_TABLE_BYTES // 4 // self.batch)  # the reply carries B x ticks counts
+        if not 1 <= ticks <= longest:
+            raise ValueError(f"a try of {self.batch} worlds lasts 1..{longest} ticks, got {ticks}")
         start = parse_map(args["map"], "control try map") if args.get("map") is not None else None
         missed = self.missed
         fusions = self._play_try(ticks, start)
-        return {"fusions": fusions, "tick": self.engine.tick, "missed": self.missed - missed}
+        return {"fusions": fusions.astype("<u4").tobytes(), "ticks": len(fusions), "tick": self.engine.tick,
+                "missed": self.missed - missed}
 
     def _op_flush(self, args: dict) -> dict:
         return {"acked": self._flush(), "tick": self.engine.tick}
 
     def _op_status(self, args: dict) -> dict:
         return {
-            "tick": self.engine.tick, "world_seed": self.world_seed, "width": self.engine.width,
+            "tick": self.engine.tick, "batch": self.batch, "world_seeds": [int(s) for s in self.world_seeds],
+            "width": self.engine.width,
             "height": self.engine.height, "fusions": self.fusions, "missed": self.missed,
             "rejections": dict(self.rejections),
             "agents": [{"agent": a.id, "colour": a.colour, "learner": a.learner, "label": a.label,
@@ -504,7 +508,11 @@ def run_world(config: WorldConfig) -> int:
     """Open a session, serve until shut down or signalled, close everything."""
     with open_session(config.listen, config.connect) as session:
         service = WorldService(config, session)
-        previous = {s: signal.signal(s, lambda *_: service.stopping.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+        def on_signal(*_) -> None:
+            service.stopping.set()
+            service.inbox.interrupt()
+
+        previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             service.serve()
         finally:

@@ -59,7 +59,7 @@ def attach(args: argparse.Namespace) -> int:
         theta, source = copied_policy(args)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "start.npz"
-            save(path, PolicyTables(theta[None, None], [args.colour], {}))
+            save(path, PolicyTables(theta[:, None], [args.colour], {}))  # replica b: world b's table
             args.params, args.params_agent = str(path), 0
             args.lineage = {**source, **args.lineage}
             config = worker_command.config_from(args)
@@ -69,7 +69,7 @@ def attach(args: argparse.Namespace) -> int:
 
 
 def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
-    """The current table of a live agent, asked from its worker's policy queryable."""
+    """The current tables of a live agent, one per world, asked from its worker's policy queryable."""
     keys = Keys(args.run)
     with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:
         answer = ask(session, keys.policy(args.copy_from), m.encode(m.PolicyGet()), 10.0)
@@ -77,8 +77,7 @@ def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
             reply = m.decode(answer, m.Policy, m.Failed)
             if isinstance(reply, m.Failed):
                 raise UsageError(f"agent {args.copy_from} of run {args.run} refused: {reply.reason}")
-            theta = np.frombuffer(reply.params, dtype="<f8").reshape(reply.shape).copy()
-            return theta, {"cloned_from": args.copy_from, "run": args.run, "at_tick": reply.tick,
+            return reply.tables(), {"cloned_from": args.copy_from, "run": args.run, "at_tick": reply.tick,
                            "parent_lineage": reply.lineage}
     raise UsageError(f"no agent {args.copy_from} answered in run {args.run} at "
                      f"{', '.join(args.connect or [DEFAULT_ENDPOINT])}")

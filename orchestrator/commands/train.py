@@ -29,6 +29,7 @@ from agent_worker.params import OutputPathError, ParamsFileError, write_atomical
 from agent_worker.registry import LearnerSpec, available, factory, make_learner
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 from protocol.arguments import endpoint, float_in, int_in, run_id
+from protocol.messages import MAX_BATCH
 from protocol.session import DEFAULT_ENDPOINT, free_loopback_endpoint
 from world_service.rules import fits
 
@@ -59,6 +60,9 @@ def add_parsers(sub, formatter) -> None:
                        help="learn with a world service and one worker process per agent, over zenoh")
     add_job_options(p)
     group = p.add_argument_group("runtime")
+    group.add_argument("--batch", type=int_in(1, MAX_BATCH),
+                       help=f"independent worlds learning side by side, every worker playing its agent in all of "
+                            f"them (default {DEFAULT_BATCH})")
     group.add_argument("--run-id", type=run_id, default="main", help="the run's id: every zenoh key is under igrl/ID")
     group.add_argument("--listen", type=endpoint, metavar="ENDPOINT",
                        help=f"where the world service listens (default {DEFAULT_ENDPOINT}, or a free loopback "
@@ -68,7 +72,8 @@ def add_parsers(sub, formatter) -> None:
     group.add_argument("--max-misses", type=int_in(1), default=3,
                        help="deadlines missed in a row before an agent is detached")
     group.add_argument("--run-dir", help="logs and the workers' checkpoints (default: beside --out, OUT.run/)")
-    group.add_argument("--world", type=int_in(0), default=0, help="which world of the run seed to play")
+    group.add_argument("--world", type=int_in(0), default=0,
+                       help="the first world of the run seed to play (the batch plays worlds WORLD.. WORLD+B-1)")
     group.add_argument("--view", action="store_true", help="the world publishes the whole grid (igrl watch)")
     p.set_defaults(handler=run)
 
@@ -371,14 +376,14 @@ def train(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     from ..zenoh_runtime import ZenohRuntime
 
-    config = config_from(args, 1, args.world)
+    config = config_from(args, args.batch or DEFAULT_BATCH, args.world)
     where = args.listen or (DEFAULT_ENDPOINT if _port_free(DEFAULT_ENDPOINT) else free_loopback_endpoint())
     run_dir = Path(args.run_dir) if args.run_dir else Path(f"{args.out}.run")
 
     def start():
         runtime = ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
                                deadline=args.deadline, max_misses=args.max_misses,
-                               checkpoint_every=args.checkpoint_every, view=args.view)
+                               checkpoint_every=args.checkpoint_every, view=args.view, batch=config.batch)
         if not args.quiet:  # once the world is up
             print(f"igrl run {args.run_id}: world service at {where}; attach more agents with:\n"
                   f"  igrl attach {args.run_id} --connect {where} --colour yellow --copy-from 0\n"

@@ -182,11 +182,11 @@ def test_run_over_zenoh(files):
     tmp, _, _ = files
     summary = run_json("run", "--ticks", 100, "--try-ticks", 50, "--size", 5, "--out", tmp / "r.npz",
                        "--listen", free_loopback_endpoint(), "--run-id", "jsondocs", "--quiet", "--seed", 5,
-                       "--world", 2)
+                       "--world", 2, "--batch", 3)
     check_against_docs(summary, "igrl run --json")
-    assert summary["runtime"] == "zenoh" and summary["ticks"] == 100
+    assert summary["runtime"] == "zenoh" and summary["ticks"] == 100 and summary["batch"] == 3
     # The multi-process mode derives world seeds as the batch does.
-    assert summary["world_seeds"] == [world_seed(5, 2)] and summary["first_world"] == 2
+    assert summary["world_seeds"] == [world_seed(5, b) for b in (2, 3, 4)] and summary["first_world"] == 2
 
 
 def test_the_checker_finds_what_it_is_for(files):

@@ -4,6 +4,7 @@ its kind, keys parse, and the protocol page's test vectors hold."""
 from pathlib import Path
 
 import msgpack
+import numpy as np
 import pytest
 
 from protocol import messages as m
@@ -11,12 +12,15 @@ from protocol.draws import key, uniform
 from protocol.keys import Keys, check_run_id
 
 EXAMPLES = [
-    m.JoinRequest(1, "olpomdp", "w1"), m.Welcome(3, 1, "ab" * 8, "main", 2**64 - 1, 7, {"fusion_reward": 5.0}),
+    m.JoinRequest(1, "olpomdp", "w1"), m.JoinRequest(0, "olpomdp", "w2", m.ANY_BATCH),
+    m.Welcome(3, 1, "ab" * 8, "main", [2**64 - 1, 5], 7, {"fusion_reward": 5.0}),
     m.Refused("full"), m.Tick(12, 1023, 5.0, True), m.Tick(12, None, 0.0, False), m.Action(3, 12, "ab" * 8, 2),
-    m.Action(3, 12, "ab" * 8, None), m.Leave(3, "ab" * 8), m.Stop("bye"), m.PolicyGet(),
-    m.PolicySet([256, 4], b"\0" * 8192, {"cloned_from": 0}),
-    m.Policy(3, {"name": "olpomdp", "config": {}}, [256, 4], b"\0" * 8192, 99, {}),
-    m.Control("try", {"ticks": 5, "map": None}), m.Done("try", {"fusions": [0, 1]}), m.Failed("no"),
+    m.Action(3, 12, "ab" * 8, None), m.Ticks(12, b"\1\0\2\0", b"\0" * 16, True), m.Ticks(12, None, b"\0" * 16, False),
+    m.Actions(3, 12, "ab" * 8, b"\1\2"), m.Actions(3, 12, "ab" * 8, None),
+    m.Leave(3, "ab" * 8), m.Stop("bye"), m.PolicyGet(), m.PolicyGet(2),
+    m.PolicySet([1, 256, 4], b"\0" * 8192, {"cloned_from": 0}), m.PolicySet([1, 256, 4], b"\0" * 8192, {}, 1),
+    m.Policy(3, {"name": "olpomdp", "config": {}}, [2, 256, 4], b"\0" * 16384, 99, {}),
+    m.Control("try", {"ticks": 5, "map": None}), m.Done("try", {"fusions": b"\0" * 8}), m.Failed("no"),
     m.Metrics(5, 2, 1000.0, 2, {"garbage": 1}, 0, None), m.Event("attached", 3, 1, 5, "", "w1"),
     m.View(5, "...\n.Y.\n...\n"),
 ]
@@ -32,18 +36,19 @@ def test_every_type_has_an_example():
     assert {type(x) for x in EXAMPLES} == set(m.TYPES.values())
 
 
-GOOD = {"v": 1, "type": "action", "agent": 0, "tick": 4, "token": "t", "action": 1}
+V = m.PROTOCOL_VERSION
+GOOD = {"v": V, "type": "action", "agent": 0, "tick": 4, "token": "t", "action": 1}
 
 
 @pytest.mark.parametrize("payload, kind", [
     (b"", "garbage"), (b"\xc1", "garbage"), (msgpack.packb([1]), "garbage"), (msgpack.packb({1: 2}), "garbage"),
-    (b"\x00" * (m.MAX_MESSAGE_BYTES + 1), "oversized"), (msgpack.packb({**GOOD, "v": 2}), "version"),
+    (b"\x00" * (m.MAX_MESSAGE_BYTES + 1), "oversized"), (msgpack.packb({**GOOD, "v": 1}), "version"),
     (msgpack.packb({**GOOD, "type": "nope"}), "type"), (msgpack.packb({**GOOD, "type": "tick"}), "type"),
     (msgpack.packb({**GOOD, "action": 4}), "field"), (msgpack.packb({**GOOD, "action": True}), "field"),
     (msgpack.packb({**GOOD, "tick": -1}), "field"), (msgpack.packb({k: v for k, v in GOOD.items() if k != "token"}),
                                                     "field"),
-    (msgpack.packb({"v": 1, "type": "control", "op": "try", "args": []}), "field"),
-    (msgpack.packb({"v": 1, "type": "control", "op": "explode", "args": {}}), "field"),
+    (msgpack.packb({"v": V, "type": "control", "op": "try", "args": []}), "field"),
+    (msgpack.packb({"v": V, "type": "control", "op": "explode", "args": {}}), "field"),
 ])
 def test_malformed_messages_are_refused_with_their_kind(payload, kind):
     with pytest.raises(m.ProtocolError) as error:
@@ -71,8 +76,49 @@ def test_the_protocol_pages_test_vectors_hold():
 
 
 def test_rewards_are_finite_numbers():
-    tick = {"v": 1, "type": "tick", "tick": 1, "obs": 1, "new_try": False}
+    tick = {"v": V, "type": "tick", "tick": 1, "obs": 1, "new_try": False}
     for reward in (float("nan"), float("inf"), "5", None):
         with pytest.raises(m.ProtocolError, match="reward"):
             m.decode(msgpack.packb({**tick, "reward": reward}), m.Tick)
     assert m.decode(msgpack.packb({**tick, "reward": 5}), m.Tick).reward == 5.0
+
+
+def test_a_world_of_one_speaks_tick_and_action_and_a_batch_ticks_and_actions():
+    one = m.tick_for(7, np.array([517]), np.array([5.0]), True)
+    assert one == m.Tick(7, 517, 5.0, True)
+    assert m.answer_for(2, 7, "t", np.array([3]), 1) == m.Action(2, 7, "t", 3)
+    batch = m.decode(m.encode(m.tick_for(7, np.array([517, 1023, 0]), np.array([0.0, 5.0, 0.0]), False)), m.Ticks)
+    obs, reward = batch.arrays(3)
+    assert obs.tolist() == [517, 1023, 0] and reward.tolist() == [0.0, 5.0, 0.0] and obs.dtype == np.int64
+    answer = m.decode(m.encode(m.answer_for(2, 7, "t", np.array([0, 3, 1]), 3)), m.Actions)
+    assert m.actions_of(answer, 3).tolist() == [0, 3, 1]
+    assert m.actions_of(m.Actions(2, 7, "t", None), 3) is None
+
+
+@pytest.mark.parametrize("bad, says", [
+    (m.Ticks(1, b"\0" * 4, b"\0" * 16, False), "holds 3 observations"),
+    (m.Ticks(1, b"\0" * 6, b"\0" * 8, False), "holds 3 observations"),
+    (m.Ticks(1, np.array([0, 1024, 0], "<u2").tobytes(), b"\0" * 24, False), "over 1023"),
+    (m.Ticks(1, None, np.array([0, np.nan, 0], "<f8").tobytes(), False), "non-finite"),
+])
+def test_a_ticks_message_of_the_wrong_size_or_range_is_refused(bad, says):
+    with pytest.raises(m.ProtocolError, match=says) as error:
+        m.decode(m.encode(bad), m.Ticks).arrays(3)
+    assert error.value.kind == "field"
+
+
+@pytest.mark.parametrize("actions, says", [(b"\0\1", "must hold 3"), (b"\0\1\4", "over 3")])
+def test_an_actions_message_of_the_wrong_size_or_range_is_refused(actions, says):
+    with pytest.raises(m.ProtocolError, match=says) as error:
+        m.actions_of(m.decode(m.encode(m.Actions(0, 1, "t", actions)), m.Actions), 3)
+    assert error.value.kind == "field"
+
+
+def test_tables_and_try_results_may_be_larger_than_other_messages():
+    big = m.encode(m.Policy(0, {}, [64, 256, 4], b"\0" * (64 * 256 * 4 * 8), 0, {}))
+    assert len(big) > m.MAX_MESSAGE_BYTES and m.decode(big, m.Policy).tables().shape == (64, 256, 4)
+    with pytest.raises(m.ProtocolError) as error:
+        m.decode(big, m.Action)
+    assert error.value.kind == "oversized"
+    with pytest.raises(m.ProtocolError, match="float64"):
+        m.Policy(0, {}, [2, 256, 4], b"\0" * 8, 0, {}).tables()

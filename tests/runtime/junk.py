@@ -14,18 +14,19 @@ import time
 import msgpack
 
 from protocol.keys import Keys
+from protocol.messages import PROTOCOL_VERSION
 from protocol.session import ANY_LOOPBACK_PORT, RELIABLE, open_session
 
 
 def payloads() -> list[bytes]:
-    good = {"v": 1, "type": "action", "agent": 0, "tick": 0, "token": "0" * 16, "action": 1}
+    good = {"v": PROTOCOL_VERSION, "type": "action", "agent": 0, "tick": 0, "token": "0" * 16, "action": 1}
     return [b"", b"\xc1\xc1", os.urandom(64), msgpack.packb([1, 2, 3]), msgpack.packb({**good, "v": 9}),
             msgpack.packb({**good, "type": "bogus"}), msgpack.packb({**good, "action": "east"}),
             msgpack.packb({**good, "action": 7}), msgpack.packb({**good, "agent": 5}), b"\x00" * 70_000,
             msgpack.packb(good), msgpack.packb({**good, "tick": 10**6}),
-            msgpack.packb({"v": 1, "type": "leave", "agent": 0, "token": "f" * 16}),
-            msgpack.packb({"v": 1, "type": "join", "colour": 7, "learner": "x", "label": ""}),
-            msgpack.packb({"v": 1, "type": "control", "op": "explode", "args": {}})]
+            msgpack.packb({"v": PROTOCOL_VERSION, "type": "leave", "agent": 0, "token": "f" * 16}),
+            msgpack.packb({"v": PROTOCOL_VERSION, "type": "join", "colour": 7, "learner": "x", "label": "", "batch": 1}),
+            msgpack.packb({"v": PROTOCOL_VERSION, "type": "control", "op": "explode", "args": {}})]
 
 
 def main(run: str, endpoint: str, seconds: float) -> int:

@@ -36,13 +36,13 @@ def test_join_play_leave(procs, session, endpoint, tmp_path):
     assert watcher.event("attached").label == "b"
     watcher.control("configure", width=6, height=3, cubes=[0, 1])
     result = watcher.control("try", ticks=6, map=ONE_PUSH)
-    assert len(result["fusions"]) == 6 and result["missed"] == 0
+    assert result["ticks"] == 6 and len(result["fusions"]) == 6 * 4 and result["missed"] == 0
     status = watcher.control("status")
     assert [(a["agent"], a["colour"], a["attached"]) for a in status["agents"]] == [(0, 0, True), (1, 1, True)]
     blue.process.send_signal(signal.SIGTERM)  # the worker leaves: checkpoint, Leave, exit 0
     assert exits(blue) == 0
     assert watcher.event("left").agent == 1
-    assert len(watcher.control("try", ticks=20)["fusions"]) == 20  # the world goes on with one agent
+    assert watcher.control("try", ticks=20)["ticks"] == 20  # the world goes on with one agent
     watcher.control("shutdown")
     assert exits(yellow) == 0
     for agent, colour in ((0, 0), (1, 1)):
@@ -137,7 +137,8 @@ def test_a_third_party_learner_and_q_learning_each_as_its_own_process(procs, ses
                      "--checkpoint", str(tmp_path / "q.npz"))
     watcher.event("attached")
     watcher.control("configure", width=6, height=3, cubes=[0, 1])
-    fusions = sum(sum(watcher.control("try", ticks=6, map=ONE_PUSH)["fusions"]) for _ in range(60))
+    fusions = sum(np.frombuffer(watcher.control("try", ticks=6, map=ONE_PUSH)["fusions"], "<u4").sum()
+                  for _ in range(60))
     assert fusions > 0  # yellow always pushes east; blue learns to push west
     watcher.control("shutdown")
     assert exits(east) == 0 and exits(q) == 0

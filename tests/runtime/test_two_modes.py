@@ -36,7 +36,7 @@ def grown(curriculum: Curriculum, agents: int, cubes: int, tries: int) -> Curric
 
 
 def zenoh_run(config: RunConfig, run_dir: Path, run: str):
-    runtime = ZenohRuntime(run, config.seed, config.rules, run_dir, free_loopback_endpoint())
+    runtime = ZenohRuntime(run, config.seed, config.rules, run_dir, free_loopback_endpoint(), batch=config.batch)
     try:
         return run_curriculum(config, runtime)
     finally:
@@ -49,16 +49,18 @@ def assert_same(a, b) -> None:
     assert a.tables.meta["agents"] == b.tables.meta["agents"]
 
 
-@pytest.mark.parametrize("learner", [LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), LearnerSpec("qlearning")])
-def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner):
-    config = RunConfig(short_paper(), seed=SEED, batch=1, learner=learner, window=200)
+@pytest.mark.parametrize("learner, batch", [(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1),
+                                            (LearnerSpec("qlearning"), 1), (LearnerSpec("olpomdp"), 5)])
+def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner, batch):
+    config = RunConfig(short_paper(), seed=SEED, batch=batch, learner=learner, window=200)
     inprocess = train_in_process(config)
     assert np.abs(inprocess.tables.theta).sum() > 0 and sum(e.mean for e in inprocess.curve.efficiency) > 0
     assert_same(inprocess, zenoh_run(config, tmp_path, "fixed"))
 
 
-def test_agents_joining_mid_run_by_cloning_give_the_in_process_trajectory(tmp_path):
-    config = RunConfig(grown(short_paper(), 6, 4, 6), seed=SEED + 1, batch=1, window=100)
+@pytest.mark.parametrize("batch", [1, 4])
+def test_agents_joining_mid_run_by_cloning_give_the_in_process_trajectory(tmp_path, batch):
+    config = RunConfig(grown(short_paper(), 6, 4, 6), seed=SEED + 1, batch=batch, window=100)
     inprocess = train_in_process(config)
     multiprocess = zenoh_run(config, tmp_path, "grown")
     assert_same(inprocess, multiprocess)
@@ -104,7 +106,7 @@ def test_kill_9_of_a_worker_mid_run(tmp_path):
         assert saved.meta["ticks_acted"] >= 100
         again = runtime.add_agent(1, LearnerSpec("olpomdp"), saved.theta[0], {"restarted_from": str(checkpoint)})
         runtime.run_try(20, None)
-        assert np.array_equal(runtime.params(again)[0], runtime.policy(again)) and again not in agents
+        assert np.array_equal(runtime.params(again), runtime.policy(again)) and again not in agents
     finally:
         runtime.close()
     assert "left: its worker is gone" in (tmp_path / "logs" / "world.log").read_text()
@@ -115,12 +117,13 @@ def test_igrl_run_and_igrl_train_write_the_same_parameters(tmp_path):
     curriculum.write_text("[[experiment]]\nticks=6\ntries=40\nmap='''\n......\n.YybB.\n......\n'''\n"
                           "[[experiment]]\nticks=50\ntries=4\nrandom={width=8,height=8}\nagents=4\ncubes=2\n")
     igrl = Path(sys.executable).with_name("igrl")
-    common = ["--curriculum", str(curriculum), "--seed", "5", "--quiet"]
-    subprocess.run([str(igrl), "train", *common, "--batch", "1", "--out", str(tmp_path / "train.npz")], check=True)
+    common = ["--curriculum", str(curriculum), "--seed", "5", "--quiet", "--batch", "3"]
+    subprocess.run([str(igrl), "train", *common, "--out", str(tmp_path / "train.npz")], check=True)
     subprocess.run([str(igrl), "run", *common, "--out", str(tmp_path / "run.npz"), "--run-id", "cli",
                     "--listen", free_loopback_endpoint()], check=True, capture_output=True)
     a, b = params.load(tmp_path / "train.npz"), params.load(tmp_path / "run.npz")
-    assert a.theta.shape == (1, 4, 256, 4) and np.array_equal(a.theta, b.theta)
+    assert a.theta.shape == (3, 4, 256, 4) and np.array_equal(a.theta, b.theta)
+    assert not np.array_equal(a.theta[0], a.theta[1])  # three worlds, three trajectories
     assert a.meta["world_seeds"] == b.meta["world_seeds"]
     assert sorted(p.name for p in (tmp_path / "run.npz.run" / "agents").iterdir()) == [
         f"agent-{i}.npz" for i in range(4)]
@@ -131,7 +134,7 @@ def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tm
     curriculum.write_text("[[experiment]]\nticks=6\ntries=400\nmap='''\n......\n.YybB.\n......\n'''\n"
                           "[[experiment]]\nticks=50\ntries=144\nrandom={width=8,height=8}\n")
     igrl = str(Path(sys.executable).with_name("igrl"))
-    job = ["--curriculum", str(curriculum), "--seed", "8", "--checkpoint-every", "300"]
+    job = ["--curriculum", str(curriculum), "--seed", "8", "--checkpoint-every", "300", "--batch", "2"]
     out = tmp_path / "run.npz"
     command = [igrl, "run", *job, "--out", str(out), "--run-id", "ctrlc", "--listen", free_loopback_endpoint()]
     proc = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
@@ -154,7 +157,7 @@ def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tm
     resumed = subprocess.run([*command[:-2], "--listen", free_loopback_endpoint(), "--resume", str(out)],
                              capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
-    subprocess.run([igrl, "train", *job, "--batch", "1", "--out", str(tmp_path / "train.npz"), "--quiet"],
+    subprocess.run([igrl, "train", *job, "--out", str(tmp_path / "train.npz"), "--quiet"],
                    check=True)
     finished, oracle = params.load(out), params.load(tmp_path / "train.npz")
     assert finished.meta["complete"] and np.array_equal(finished.theta, oracle.theta)
