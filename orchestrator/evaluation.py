@@ -1,4 +1,4 @@
-"""Measuring fixed policies in-process: the Table 2 protocol (spec section 6).
+"""Measuring fixed policies: the Table 2 protocol (spec section 6), in either runtime.
 
 Series r plays from a new random placement in world r of the run seed; its agents copy
 learned replica r mod R (R replicas in the tables), by colour.  Series that share a replica
@@ -16,10 +16,9 @@ import numpy as np
 
 from agent_worker.params import PolicyTables
 from agent_worker.registry import LearnerSpec
-from protocol.seeds import world_seeds
 from world_service.rules import Rules, alternating_colours, fits
 
-from .inprocess import InProcessRuntime
+from .runtime import RuntimeFactory, in_process
 from .stats import Interval, grouped_interval
 
 
@@ -58,29 +57,40 @@ class Measure:
 
 
 def evaluate(population: Population, tables: PolicyTables | None, ticks: int = 1000,
-             policy: LearnerSpec | None = None, on_progress: Callable[[int], None] | None = None) -> Measure:
+             policy: LearnerSpec | None = None, on_progress: Callable[[int], None] | None = None,
+             runtimes: RuntimeFactory = in_process) -> Measure:
     """Fixed policies: `tables` copied by colour (frozen), or, when None, `policy` (default:
     uniform random), for one series of `ticks` ticks per world.  `on_progress(ticks done)`
     is called every 100 ticks."""
     if ticks < 1:
         raise ValueError(f"a series lasts at least one tick, got {ticks}")
-    runtime = InProcessRuntime(world_seeds(population.seed, population.series), population.rules)
-    colours = alternating_colours(population.agents)
-    runtime.configure(population.width, population.height, alternating_colours(population.cubes))
-    if tables is None:
-        spec, theta, replicas = policy or LearnerSpec("random"), None, population.series
-    else:
-        spec, theta = LearnerSpec("frozen"), tables.for_roster(colours, population.series)
-        replicas = min(population.series, tables.theta.shape[0])
-    for i, colour in enumerate(colours):
-        runtime.add_agent(colour, spec, None if theta is None else theta[:, i])
-    runtime.begin_try(None)
-    fusions = np.zeros(population.series, dtype=np.int64)
-    for tick in range(ticks):
-        fusions += runtime.tick_once()
-        if on_progress is not None and (tick + 1) % 100 == 0:
-            on_progress(tick + 1)
+    runtime = runtimes(population.seed, population.series, 0, population.rules)
+    try:
+        fusions = _play(runtime, population, tables, ticks, policy, on_progress)
+    finally:
+        runtime.close()
+    replicas = population.series if tables is None else min(population.series, tables.theta.shape[0])
     per_series = fusions * 1000.0 / ticks
     # One learned replica: the series measure that one policy, and their spread is its interval.
     groups = np.arange(population.series) % replicas if replicas > 1 else np.arange(population.series)
     return Measure(grouped_interval(per_series, groups), population.series, replicas, per_series)
+
+
+def _play(runtime, population: Population, tables: PolicyTables | None, ticks: int, policy: LearnerSpec | None,
+          on_progress: Callable[[int], None] | None) -> np.ndarray:
+    """Fusions per series: one try of `ticks` ticks from random placement, in chunks of 100."""
+    colours = alternating_colours(population.agents)
+    runtime.configure(population.width, population.height, alternating_colours(population.cubes))
+    if tables is None:
+        spec, theta = policy or LearnerSpec("random"), None
+    else:
+        spec, theta = LearnerSpec("frozen"), tables.for_roster(colours, population.series)
+    for i, colour in enumerate(colours):
+        runtime.add_agent(colour, spec, None if theta is None else theta[:, i])
+    fusions = np.zeros(population.series, dtype=np.int64)
+    for done in range(0, ticks, 100):
+        chunk = min(100, ticks - done)
+        fusions += runtime.run_try(chunk, None, place=done == 0).sum(axis=1)
+        if on_progress is not None and chunk == 100:
+            on_progress(done + 100)
+    return fusions

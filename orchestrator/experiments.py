@@ -1,7 +1,9 @@
-"""The paper's experiments on the in-process runtime: Table 2, Figures 2 to 4, the alpha/beta
-search.  Each is a function of seeds and a `Scale` (the full setting, or a quick one that
-runs in under a minute) returning plain data; `orchestrator.commands.experiment` writes it
-out and draws the figures.
+"""The paper's experiments: Table 2, Figures 2 to 4, the alpha/beta search.  Each is a
+function of seeds and a `Scale` (the full setting, or a quick one that runs in under a
+minute) returning plain data; `orchestrator.commands.experiment` writes it out and draws
+the figures.  Every learning run and every measure is played on a runtime made by
+`runtimes` (`orchestrator.runtime`): in-process by default, or over world and worker
+processes (`orchestrator.zenoh_runtime.OverZenoh`), with the same numbers.
 
 Every phase of an experiment plays its own worlds: run seeds are derived from the
 experiment's seed and the phase's name (`protocol.seeds.derived_seed`), so the 2a2c learning,
@@ -27,7 +29,8 @@ from world_service.rules import Rules
 from .curriculum import Curriculum, load_curriculum, random_placement
 from .evaluation import Population, evaluate
 from .stats import Interval, mean_interval
-from .training import DEFAULT_LEARNER, DEFAULT_TRY_TICKS, RunConfig, TrainResult, train_in_process
+from .runtime import RuntimeFactory, in_process
+from .training import DEFAULT_LEARNER, DEFAULT_TRY_TICKS, RunConfig, TrainResult, train
 
 AGENTS = (2, 4, 8, 16, 20)
 CUBES = (2, 4, 6, 8, 10)
@@ -97,29 +100,31 @@ def paper_curriculum(scale: Scale) -> Curriculum:
 
 
 def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
-               rules: Rules = Rules(), curriculum_only: bool = False) -> TrainResult:
+               rules: Rules = Rules(), curriculum_only: bool = False,
+               runtimes: RuntimeFactory = in_process) -> TrainResult:
     """The 2a2c policies of one seed: `train_batch` pairs through the curriculum and then
     `then_ticks` on 8x8 (with `curriculum_only`, the curriculum alone, same run seed)."""
     curriculum = paper_curriculum(replace(scale, then_ticks=0) if curriculum_only else scale)
     config = RunConfig(curriculum, derived_seed(seed, 1), scale.train_batch, learner=learner, rules=rules,
                        window=scale.window)
-    return train_in_process(config)
+    return train(config, runtimes)
 
 
 def learn_in_group(seed: int, scale: Scale, agents: int, cubes: int, start: PolicyTables | None, ticks: int,
-                   batch: int, rules: Rules = Rules()) -> TrainResult:
+                   batch: int, rules: Rules = Rules(), runtimes: RuntimeFactory = in_process) -> TrainResult:
     """Learning in a group on 10x10 random placement, from scratch or from copies of `start`."""
     curriculum = random_placement(10, 10, agents, cubes, scale.try_ticks, ticks // scale.try_ticks)
     config = RunConfig(curriculum, derived_seed(seed, 3, agents, cubes, start is not None), batch,
                        rules=rules, window=scale.window, start=start)
-    return train_in_process(config)
+    return train(config, runtimes)
 
 
-def measure(seed: int, scale: Scale, agents: int, cubes: int, tables: PolicyTables | None) -> Interval:
+def measure(seed: int, scale: Scale, agents: int, cubes: int, tables: PolicyTables | None,
+            runtimes: RuntimeFactory = in_process) -> Interval:
     """Fusions per 1000 ticks of fixed tables (None: random policies) in a Table 2 cell
     (interval over the tables' replicas, or over the series with one)."""
     population = Population(10, 10, agents, cubes, scale.series, derived_seed(seed, 2, agents, cubes))
-    return evaluate(population, tables, scale.series_ticks).efficiency
+    return evaluate(population, tables, scale.series_ticks, runtimes=runtimes).efficiency
 
 
 def over_seeds(values: list[Interval]) -> dict:
@@ -133,7 +138,7 @@ def over_seeds(values: list[Interval]) -> dict:
 # ---------------------------------------------------------------- Table 2
 
 
-def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
+def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet, runtimes: RuntimeFactory = in_process) -> dict:
     """Four grids over the Table 2 cells: the 2a2c policies fixed, random policies, a
     hand-written policy of the same perception (the ceiling), and policies learned further in
     each group then fixed.  The groups grow by cloning from the 2a2c pairs as the curriculum
@@ -143,18 +148,18 @@ def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
     heuristic = heuristic_tables()
     for seed in seeds:
         progress(f"seed {seed}: learning 2a2c policies ({paper_curriculum(scale).total_ticks} ticks)")
-        learned = learn_2a2c(seed, scale).tables
+        learned = learn_2a2c(seed, scale, runtimes=runtimes).tables
         progress(f"seed {seed}: the same pairs, the curriculum alone")
-        curriculum_learned = learn_2a2c(seed, scale, curriculum_only=True).tables
+        curriculum_learned = learn_2a2c(seed, scale, curriculum_only=True, runtimes=runtimes).tables
         for agents, cubes in scale.cells:
             progress(f"seed {seed}: {agents} agents, {cubes} cubes")
             cell = (agents, cubes)
-            grids["fixed-2a2c"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, learned))
-            grids["random"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, None))
-            grids["heuristic"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, heuristic))
+            for grid, tables in (("fixed-2a2c", learned), ("random", None), ("heuristic", heuristic)):
+                grids[grid].setdefault(cell, []).append(measure(seed, scale, agents, cubes, tables, runtimes))
             grown = learn_in_group(seed, scale, agents, cubes, curriculum_learned, scale.group_ticks(agents),
-                                   scale.group_batch).tables
-            grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown))
+                                   scale.group_batch, runtimes=runtimes).tables
+            grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown,
+                                                                          runtimes))
     cells = []
     for grid, values in grids.items():
         for (agents, cubes), per_seed in values.items():
@@ -177,7 +182,7 @@ def _curve_points(curves: list, label: str, after: int = 0) -> list[dict]:
             for i, tick in enumerate(curves[0].ticks) if tick > after]
 
 
-def fig2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
+def fig2(seeds: list[int], scale: Scale, progress: Progress = _quiet, runtimes: RuntimeFactory = in_process) -> dict:
     """2 agents, 2 cubes, 8x8: the curriculum then learning on 8x8, against learning on 8x8
     from scratch for as many ticks in all."""
     incremental = paper_curriculum(scale)
@@ -187,20 +192,21 @@ def fig2(seeds: list[int], scale: Scale, progress: Progress = _quiet) -> dict:
     for seed in seeds:
         progress(f"seed {seed}: curriculum then 8x8 ({total} ticks)")
         config = RunConfig(incremental, derived_seed(seed, 4), scale.train_batch, window=scale.window)
-        curves["incremental"].append(train_in_process(config).curve)
+        curves["incremental"].append(train(config, runtimes).curve)
         progress(f"seed {seed}: 8x8 from scratch ({total} ticks)")
         try_ticks = math.gcd(total, scale.try_ticks)  # tries as long as the curriculum's last ones, if they fit
         raw = RunConfig(random_placement(8, 8, 2, 2, try_ticks, total // try_ticks), derived_seed(seed, 4),
                         scale.train_batch,
                         window=scale.window)
-        curves["raw"].append(train_in_process(raw).curve)
+        curves["raw"].append(train(raw, runtimes).curve)
     points = (_curve_points(curves["incremental"], "incremental", after=curriculum_ticks)
               + _curve_points(curves["raw"], "raw"))
     return {"experiment": "fig2", "points": points, "curriculum_ticks": curriculum_ticks, "ticks": total,
             "seeds": list(seeds)}
 
 
-def groups(seeds: list[int], scale: Scale, cloned: bool, scratch: bool, progress: Progress = _quiet) -> dict:
+def groups(seeds: list[int], scale: Scale, cloned: bool, scratch: bool, progress: Progress = _quiet,
+           runtimes: RuntimeFactory = in_process) -> dict:
     """Efficiency while learning in larger groups on 10x10: from scratch and/or from copies
     of the 2a2c policies (the paper's Figures 3 and 4)."""
     curves: dict[str, list] = {}
@@ -208,13 +214,14 @@ def groups(seeds: list[int], scale: Scale, cloned: bool, scratch: bool, progress
         learned = None
         if cloned:
             progress(f"seed {seed}: learning 2a2c policies")
-            learned = learn_2a2c(seed, scale).tables
+            learned = learn_2a2c(seed, scale, runtimes=runtimes).tables
         for agents, cubes in scale.groups:
             for start, label in ((None, "scratch"), (learned, "cloned")):
                 if (label == "scratch" and not scratch) or (label == "cloned" and not cloned):
                     continue
                 progress(f"seed {seed}: {agents}a{cubes}c from {label} ({scale.curve_ticks} ticks)")
-                curve = learn_in_group(seed, scale, agents, cubes, start, scale.curve_ticks, scale.curve_batch).curve
+                curve = learn_in_group(seed, scale, agents, cubes, start, scale.curve_ticks, scale.curve_batch,
+                                       runtimes=runtimes).curve
                 curves.setdefault(f"{agents}a{cubes}c {label}", []).append(curve)
     points = [p for label, cs in curves.items() for p in _curve_points(cs, label)]
     return {"experiment": "groups", "points": points, "ticks": scale.curve_ticks, "seeds": list(seeds)}
@@ -224,7 +231,7 @@ def groups(seeds: list[int], scale: Scale, cloned: bool, scratch: bool, progress
 
 
 def tune(seeds: list[int], scale: Scale, alphas: list[float], betas: list[float],
-         progress: Progress = _quiet) -> dict:
+         progress: Progress = _quiet, runtimes: RuntimeFactory = in_process) -> dict:
     """OLPOMDP's alpha and beta: 2a2c learned through the curriculum, measured fixed in the
     Table 2 setting (10x10, 2 agents, 2 cubes)."""
     rows = []
@@ -234,6 +241,7 @@ def tune(seeds: list[int], scale: Scale, alphas: list[float], betas: list[float]
             per_seed = []
             for seed in seeds:
                 progress(f"alpha {alpha:g}, beta {beta:g}, seed {seed}")
-                per_seed.append(measure(seed, scale, 2, 2, learn_2a2c(seed, scale, spec).tables))
+                learned = learn_2a2c(seed, scale, spec, runtimes=runtimes).tables
+                per_seed.append(measure(seed, scale, 2, 2, learned, runtimes))
             rows.append({"alpha": alpha, "beta": beta, **over_seeds(per_seed), "seeds": list(seeds)})
     return {"experiment": "tune", "rows": rows, "ticks": paper_curriculum(scale).total_ticks}

@@ -106,8 +106,9 @@ class InProcessRuntime:
     def begin_try(self, start: WorldMap | None) -> None:
         self._core().begin_try(start)
 
-    def run_try(self, ticks: int, start: WorldMap | None) -> np.ndarray:
-        self.begin_try(start)
+    def run_try(self, ticks: int, start: WorldMap | None, place: bool = True) -> np.ndarray:
+        if place:
+            self.begin_try(start)
         fusions = np.zeros((self.batch, ticks), dtype=np.int64)
         for t in range(ticks):
             fusions[:, t] = self.tick_once()

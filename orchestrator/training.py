@@ -2,7 +2,7 @@
 curve, growth of the group by cloning, checkpoints and the run's metadata.
 
     config = RunConfig(curriculum, seed=1, batch=32)
-    result = run_curriculum(config, InProcessRuntime(config.world_seeds(), config.rules))
+    result = train(config)                       # in-process; train(config, OverZenoh(...)) over processes
 
 The loop gives every experiment its grid and cubes, grows the group where the curriculum
 says so (new agents copy learned agents of their colour, round robin), and plays the
@@ -29,8 +29,7 @@ from protocol.seeds import world_seeds
 from world_service.rules import Rules
 
 from .curriculum import Curriculum, Experiment
-from .inprocess import InProcessRuntime
-from .runtime import Runtime
+from .runtime import Runtime, RuntimeFactory, in_process
 from .stats import Interval, mean_interval
 
 DEFAULT_LEARNER = LearnerSpec("olpomdp", {"alpha": DEFAULT_ALPHA, "beta": DEFAULT_BETA})
@@ -272,6 +271,14 @@ def _check_resumable(saved: dict, current: dict) -> None:
                          "this command's; resume with the options of the run that wrote it")
 
 
+def train(config: RunConfig, runtimes: RuntimeFactory = in_process, **options) -> TrainResult:
+    """`run_curriculum` on a fresh runtime of `config.batch` worlds, closed afterwards."""
+    runtime = runtimes(config.seed, config.batch, config.first_world, config.rules)
+    try:
+        return run_curriculum(config, runtime, **options)
+    finally:
+        runtime.close()
+
+
 def train_in_process(config: RunConfig, **options) -> TrainResult:
-    """`run_curriculum` on a fresh in-process runtime of `config.batch` worlds."""
-    return run_curriculum(config, InProcessRuntime(config.world_seeds(), config.rules), **options)
+    return train(config, in_process, **options)

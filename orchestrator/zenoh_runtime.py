@@ -24,7 +24,7 @@ from agent_worker.registry import LearnerSpec
 from protocol import messages as m
 from protocol.keys import Keys
 from protocol.seeds import world_seeds
-from protocol.session import ANY_LOOPBACK_PORT, ask, open_session
+from protocol.session import ANY_LOOPBACK_PORT, ask, free_loopback_endpoint, open_session
 from world_service.maps import WorldMap, render_map
 from world_service.rules import Rules
 
@@ -160,9 +160,9 @@ class ZenohRuntime:
         if child is not None:
             self.processes.wait([child], 10.0)
 
-    def run_try(self, ticks: int, start: WorldMap | None) -> np.ndarray:
+    def run_try(self, ticks: int, start: WorldMap | None, place: bool = True) -> np.ndarray:
         result = self.control("try", timeout=60.0 + 2 * ticks * self.deadline, ticks=ticks,
-                              map=None if start is None else render_map(start))
+                              map=None if start is None else render_map(start), place=place)
         played = result["ticks"]
         if played != ticks:
             raise RuntimeFailure(f"the world played {played} of {ticks} ticks (it is shutting down)")
@@ -196,3 +196,19 @@ class ZenohRuntime:
             self.processes.close()
             self._subscription.undeclare()
             self.session.close()
+
+
+class OverZenoh:
+    """A `RuntimeFactory` (orchestrator.runtime) of multi-process runtimes: each call starts
+    a world service and its workers on a free loopback port, with its own run id and a
+    folder of logs under `run_dir`, so that an experiment runs over processes unchanged."""
+
+    def __init__(self, run_dir: Path, prefix: str = "x", **options) -> None:
+        self.run_dir, self.prefix, self.options = Path(run_dir), prefix, options
+        self.started = 0
+
+    def __call__(self, seed: int, batch: int, first_world: int, rules: Rules) -> ZenohRuntime:
+        run = f"{self.prefix}{self.started}"
+        self.started += 1
+        return ZenohRuntime(run, seed, rules, self.run_dir / run, free_loopback_endpoint(), world=first_world,
+                            batch=batch, **{"checkpoint_every": 10**9, **self.options})

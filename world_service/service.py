@@ -333,13 +333,14 @@ class WorldService:
 
     # ------------------------------------------------------------ playing
 
-    def _play_try(self, ticks: int, start) -> np.ndarray:
-        """A try of `ticks` ticks from a map (None: random placement); fusions per tick and world."""
+    def _play_try(self, ticks: int, start, place: bool = True) -> np.ndarray:
+        """A try of `ticks` ticks from a map (None: random placement), or, without `place`, more
+        ticks of the current one; fusions per tick and world."""
         self._boundary()
         self._playing = True
         try:
-            # agents may have joined or left by hand (igrl attach): a map places those it has
-            self.core.begin_try(start, agents_may_differ=True)
+            if place:  # agents may have joined or left by hand (igrl attach): a map places those it has
+                self.core.begin_try(start, agents_may_differ=True)
             fusions = np.zeros((ticks, self.batch), dtype=np.int64)
             for t in range(ticks):
                 if self.stopping.is_set():
@@ -457,8 +458,11 @@ class WorldService:
         if not 1 <= ticks <= longest:
             raise ValueError(f"a try of {self.batch} worlds lasts 1..{longest} ticks, got {ticks}")
         start = parse_map(args["map"], "control try map") if args.get("map") is not None else None
+        place = args.get("place", True)
+        if type(place) is not bool:
+            raise ValueError(f"'place' is true (a try begins) or false (the current try goes on), got {place!r}")
         missed = self.missed
-        fusions = self._play_try(ticks, start)
+        fusions = self._play_try(ticks, start, place)
         return {"fusions": fusions.astype("<u4").tobytes(), "ticks": len(fusions), "tick": self.engine.tick,
                 "missed": self.missed - missed}
 

@@ -18,6 +18,7 @@ from protocol.arguments import int_in
 from .. import experiments as ex
 from ..checks import UsageError, check_output, finite_json
 from ..curriculum import to_toml
+from ..runtime import in_process
 from ..figures import draw
 from .common import emit
 
@@ -34,6 +35,9 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--betas", default="0.8,0.85,0.9", help="tune: OLPOMDP trace decays")
     p.add_argument("--try-ticks", type=int_in(1), help="ticks per try of random placement (default: the setting's, "
                    "1000)")
+    p.add_argument("--runtime", choices=("in-process", "zenoh"), default="in-process",
+                   help="where the worlds and learners run: in this process, or as a world service and one "
+                        "worker process per agent over zenoh on loopback (the same numbers; logs in OUT/processes/)")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=experiment)
@@ -78,19 +82,26 @@ def experiment(args: argparse.Namespace) -> int:
             raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and {scale.curve_ticks}")
     progress = (lambda text: None) if args.quiet else (lambda text: print(f"{args.name}: {text}", file=sys.stderr,
                                                                           flush=True))
-    began = time.perf_counter()
-    if args.name == "table2":
-        result = ex.table2(seeds, scale, progress)
-    elif args.name == "fig2":
-        result = ex.fig2(seeds, scale, progress)
-    elif args.name in ("fig3", "fig4"):
-        result = ex.groups(seeds, scale, cloned=args.name == "fig4", scratch=True, progress=progress)
-        result["experiment"] = args.name
-    else:
+    if args.name == "tune":
         alphas = numbers_of(args.alphas, "--alphas", 0.0, 1e6)
         betas = numbers_of(args.betas, "--betas", 0.0, 1.0)
-        result = ex.tune(seeds, scale, alphas, betas, progress)
-    result.update({"seeds": seeds, "quick": args.quick, "try_ticks": scale.try_ticks,
+    runtimes = in_process
+    if args.runtime == "zenoh":
+        from ..zenoh_runtime import OverZenoh
+
+        runtimes = OverZenoh(folder / "processes")
+    began = time.perf_counter()
+    if args.name == "table2":
+        result = ex.table2(seeds, scale, progress, runtimes)
+    elif args.name == "fig2":
+        result = ex.fig2(seeds, scale, progress, runtimes)
+    elif args.name in ("fig3", "fig4"):
+        result = ex.groups(seeds, scale, cloned=args.name == "fig4", scratch=True, progress=progress,
+                           runtimes=runtimes)
+        result["experiment"] = args.name
+    else:
+        result = ex.tune(seeds, scale, alphas, betas, progress, runtimes)
+    result.update({"seeds": seeds, "quick": args.quick, "try_ticks": scale.try_ticks, "runtime": args.runtime,
                    "seconds": round(time.perf_counter() - began, 1),
                    "command": shlex.join(["igrl", *sys.argv[1:]])})
     write_folder(folder, result, scale)

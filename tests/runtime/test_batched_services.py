@@ -1,0 +1,92 @@
+"""The world service over B worlds with real processes: third-party clients of the documented
+protocol (one world and B worlds), clear refusals for clients of another batch or version,
+junk on the batched keys, and an agent attached by hand into a batched `igrl run`."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agent_worker import params
+from tests.runtime.conftest import Watcher, start_world
+
+
+def raw_client(procs, name: str, run: str, endpoint: str, *args: int):
+    return procs.start(name, "tests.runtime.raw_client", [run, endpoint, *map(str, args)])
+
+
+def outcome(procs, child, timeout: float = 60.0) -> str:
+    child.process.wait(timeout)
+    return (procs.log_dir / f"{child.name}.log").read_text().strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize("batch", [1, 4])
+def test_a_client_written_from_the_protocol_page_plays(procs, session, endpoint, batch):
+    run = f"raw{batch}"
+    start_world(procs, run, endpoint, "--batch", str(batch), "--free-run", "20")
+    Watcher(session, run).wait_world()
+    client = raw_client(procs, "raw", run, endpoint, 50, batch)
+    assert outcome(procs, client) == "played 50"
+
+
+def test_clients_of_another_batch_or_version_are_refused_with_the_reason(procs, session, endpoint):
+    run = "refusals"
+    start_world(procs, run, endpoint, "--batch", "4")
+    Watcher(session, run).wait_world()
+    one = outcome(procs, raw_client(procs, "one", run, endpoint, 10, 1))
+    assert one.startswith("refused") and "plays 4 worlds" in one and "batch = 4" in one
+    old = outcome(procs, raw_client(procs, "old", run, endpoint, 10, 4, 1))
+    assert old.startswith("error") and "version 1" in old and "2" in old
+
+
+def test_junk_on_a_batched_world_is_rejected_and_counted(procs, session, endpoint):
+    run = "junkb"
+    start_world(procs, run, endpoint, "--batch", "3", "--free-run", "30")
+    watcher = Watcher(session, run)
+    watcher.wait_world()
+    client = raw_client(procs, "raw", run, endpoint, 200, 3)
+    watcher.event("attached")
+    sprayer = procs.start("junk", "tests.runtime.junk", [run, endpoint, "1.0"])
+    sprayer.process.wait(30)
+    assert outcome(procs, client) == "played 200"  # the real agent played on through the junk
+    rejected = watcher.control("status")["rejections"]
+    assert sum(rejected.values()) > 1000 and rejected.get("type", 0) > 0  # scalar actions on a batched world
+    watcher.control("shutdown")
+
+
+def test_igrl_attach_into_a_batched_run_plays_every_world_with_the_sources_tables(tmp_path):
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks=50\ntries=400\nrandom={width=8,height=8}\n")
+    igrl = str(Path(sys.executable).with_name("igrl"))
+    from protocol.session import free_loopback_endpoint
+
+    endpoint = free_loopback_endpoint()
+    out = tmp_path / "run.npz"
+    run = subprocess.Popen([igrl, "run", "--curriculum", str(curriculum), "--seed", "3", "--out", str(out),
+                            "--batch", "4", "--run-id", "attachb", "--listen", endpoint],
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        for line in run.stderr:
+            if "attach more agents" in line:
+                break
+        attach = subprocess.run([igrl, "attach", "attachb", "--connect", endpoint, "--colour", "blue",
+                                 "--copy-from", "1", "--checkpoint", str(tmp_path / "extra.npz")],
+                                capture_output=True, text=True, timeout=120)
+        rest = run.stderr.read()
+        assert run.wait(120) == 0, rest
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+        run.stderr.close()
+    assert attach.returncode == 0 and "stopped by the world" in attach.stderr, attach.stderr
+    extra = params.load(tmp_path / "extra.npz")
+    assert extra.theta.shape == (4, 1, 256, 4) and extra.meta["ticks_acted"] > 0
+    assert extra.meta["agents"][0]["lineage"]["cloned_from"] == 1
+    final = params.load(out)
+    assert final.theta.shape[:2] == (4, 3) and sorted(final.colours.tolist()) == [0, 1, 1]
+    assert not np.array_equal(extra.theta[0], extra.theta[1])  # one table per world, each learning on its own
