@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +66,7 @@ class RunConfig:
         """What must match for a checkpoint to be resumed by this config."""
         return {
             "seed": self.seed, "batch": self.batch, "first_world": self.first_world,
-            "learner": self.learner.as_dict(), "rules": asdict(self.rules), "window": self.window,
+            "learner": self.learner.as_dict(), "rules": self.rules.as_dict(), "window": self.window,
             "experiments": [e.as_dict() for e in self.curriculum.experiments],
         }
 
@@ -148,11 +148,13 @@ def run_curriculum(
     stop: threading.Event | None = None,
     on_progress: Callable[[int, Curve], None] | None = None,
     on_checkpoint_error: Callable[[OSError], None] | None = None,
+    on_checkpoint: Callable[[PolicyTables], None] | None = None,
 ) -> TrainResult:
     """Play the curriculum of `config` on `runtime` (already holding no agent).
 
     A checkpoint that cannot be written (a full disk) raises, unless `on_checkpoint_error`
-    is given: then it is told, the last good checkpoint stays in place and the run goes on."""
+    is given: then it is told, the last good checkpoint stays in place and the run goes on.
+    `on_checkpoint` gets every checkpoint taken, written or not (what a rewind resumes)."""
     curve = Curve(config.window, runtime.batch)
     position = _Position()
     experiments = _experiment_starts(config.curriculum)
@@ -186,7 +188,7 @@ def run_curriculum(
         meta = {
             "learned_by": config.learner.name, "learner": config.learner.as_dict(),
             "seed": config.seed, "world_seeds": [int(s) for s in runtime.seeds],
-            "batch": runtime.batch, "rules": asdict(config.rules), "experiments": experiments,
+            "batch": runtime.batch, "rules": config.rules.as_dict(), "experiments": experiments,
             "ticks": position.tick, "complete": complete,
             "agents": [{"id": a, "colour": runtime.agents[a], "lineage": lineage.get(a, {})} for a in ids],
         }
@@ -200,6 +202,8 @@ def run_curriculum(
 
     def checkpoint() -> TrainResult:
         result = TrainResult(tables(complete=False), curve, experiments, complete=False)
+        if on_checkpoint is not None:
+            on_checkpoint(result.tables)
         if config.checkpoint is not None:
             try:
                 params_file.save(config.checkpoint, result.tables)

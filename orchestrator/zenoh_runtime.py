@@ -4,7 +4,9 @@ runtime (`orchestrator.runtime`).
 
 The orchestrator holds no world and no learner: it starts the processes, sends control
 requests to the world (configure, try, flush, remove, shutdown), and reads parameters from
-the workers' policy queryables.  With a fixed roster and no missed deadline, a run gives
+the workers' policy queryables.  It watches every process it started: one that exits while
+the run needs it raises ProcessDied, noticed within half a second while a request waits, and
+after every answer.  With a fixed roster and no missed deadline, a run gives
 exactly the trajectory of the in-process run of its world seed: the same engine, the same
 agent-side step and the same counter-based draws, in other processes.
 """
@@ -37,6 +39,16 @@ class RuntimeFailure(RuntimeError):
     """A process of the run failed or did not answer; the message says which and shows its log."""
 
 
+class ProcessDied(RuntimeFailure):
+    """A process this runtime started (the world, a worker) exited while the run needed it: the
+    run is no longer the one configured (`orchestrator.supervision` rewinds it)."""
+
+    def __init__(self, child: Child, status: int) -> None:
+        how = f"was killed by signal {-status}" if status < 0 else f"exited with status {status}"
+        super().__init__(f"{child.name} {how}:\n{child.tail()}")
+        self.child, self.status, self.how = child, status, how
+
+
 class ZenohRuntime:
     """`batch` worlds over zenoh, from world `world` of the run seed; see `orchestrator.runtime.Runtime`."""
 
@@ -55,13 +67,11 @@ class ZenohRuntime:
         self._workers: dict[int, Child] = {}
         self._events: queue.SimpleQueue = queue.SimpleQueue()
         self._launched = 0
+        self._broken = False  # a process died: the run cannot go on
         world_args = ["--run", run, "--seed", str(seed), "--world", str(world), "--batch", str(batch),
                       "--listen", endpoint,
                       "--deadline", str(deadline), "--max-misses", str(max_misses),
-                      "--fusion-reward", repr(rules.fusion_reward), "--respawn-delay", str(rules.respawn_delay),
-                      "--log-level", "info"]
-        if not rules.fusion_needs_both_agent_colours:
-            world_args.append("--any-colour-fusion")
+                      "--rules", json.dumps(rules.as_dict()), "--log-level", "info"]
         if view:
             world_args.append("--view")
         self.world = self.processes.start("world", "world_service", world_args)
@@ -86,9 +96,21 @@ class ZenohRuntime:
             time.sleep(0.05)
         raise RuntimeFailure(f"the world service did not come up within {START_TIMEOUT:g} s:\n{self.world.tail()}")
 
-    def control(self, op: str, timeout: float = 30.0, **args) -> dict:
-        """One control request to the world; its result, or RuntimeFailure."""
-        answer = ask(self.session, self.keys.control, m.encode(m.Control(op, args)), timeout)
+    def check_processes(self) -> None:
+        """ProcessDied if the world or a worker of this runtime has exited."""
+        for child in (self.world, *self._workers.values()):
+            status = child.process.poll()
+            if status is not None:
+                self._broken = True
+                raise ProcessDied(child, status)
+
+    def control(self, op: str, timeout: float = 30.0, watched: bool = True, **args) -> dict:
+        """One control request to the world; its result, or RuntimeFailure (ProcessDied when a
+        process died meanwhile, unless not `watched`)."""
+        alive = self.check_processes if watched else None
+        answer = ask(self.session, self.keys.control, m.encode(m.Control(op, args)), timeout, alive)
+        if alive is not None:
+            alive()
         if answer is not None:
             reply = m.decode(answer, m.Done, m.Failed)
             if isinstance(reply, m.Failed):
@@ -150,13 +172,14 @@ class ZenohRuntime:
                 self._workers[agent] = child
                 return agent
             if child.process.poll() is not None:
-                raise RuntimeFailure(f"worker {label} exited (status {child.process.returncode}):\n{child.tail()}")
+                raise ProcessDied(child, child.process.returncode)
+            self.check_processes()
         raise RuntimeFailure(f"worker {label} did not attach within {START_TIMEOUT:g} s:\n{child.tail()}")
 
     def remove_agent(self, agent: int) -> None:
+        child = self._workers.pop(agent, None)  # it exits now: no longer watched
         self.control("remove", agent=agent)
         self._agents.pop(agent, None)
-        child = self._workers.pop(agent, None)
         if child is not None:
             self.processes.wait([child], 10.0)
 
@@ -176,7 +199,9 @@ class ZenohRuntime:
     def policy(self, agent: int, timeout: float = 10.0, world: int | None = None) -> np.ndarray:
         """The current tables of a live agent, (batch, n_obs, n_actions) (or of one world), asked
         from its worker."""
-        answer = ask(self.session, self.keys.policy(agent), m.encode(m.PolicyGet(world)), timeout)
+        answer = ask(self.session, self.keys.policy(agent), m.encode(m.PolicyGet(world)), timeout,
+                     self.check_processes)
+        self.check_processes()
         if answer is not None:
             reply = m.decode(answer, m.Policy, m.Failed)
             if isinstance(reply, m.Failed):
@@ -185,10 +210,14 @@ class ZenohRuntime:
         raise RuntimeFailure(f"agent {agent} did not answer a policy request within {timeout:g} s")
 
     def close(self) -> None:
-        """Shut the world down (its agents save and exit), then reap every process."""
+        """Shut the world down (its agents save and exit), then reap every process.  After a
+        death the world may be in the middle of a try, where control waits: it is signalled
+        instead (it stops at the next tick and shuts down the same way)."""
         try:
-            if self.world.process.poll() is None:
-                self.control("shutdown", timeout=10.0)
+            if self.world.process.poll() is None and self._broken:
+                self.processes.close(grace=10.0)
+            elif self.world.process.poll() is None:
+                self.control("shutdown", timeout=10.0, watched=False)
             self.processes.wait(self.processes.alive(), 15.0)
         except RuntimeFailure:
             pass

@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import socket
 import sys
+import time
 
 import zenoh
 
@@ -81,22 +83,34 @@ def check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
-def ask(session, key: str, payload: bytes, timeout: float):
+def ask(session, key: str, payload: bytes, timeout: float, alive=None):
     """Query `key` and return the first successful reply's payload as bytes, or None after
     `timeout` seconds.  A query that finds no queryable returns at once; it is then sent
     again (zenoh may still be connecting), but a query that reached one and timed out is
-    not, so a request with side effects is never made twice."""
-    import time
-
+    not, so a request with side effects is never made twice.  While it waits, `alive()` is
+    called every half second: it raises to give up (a process the answer depends on died)."""
     due = time.monotonic() + timeout
     while True:
         left = due - time.monotonic()
         if left <= 0:
             return None
         sent = time.monotonic()
-        for reply in session.get(key, payload=payload, timeout=left):
+        replies: queue.SimpleQueue = queue.SimpleQueue()
+        session.get(key, zenoh.handlers.Callback(replies.put, lambda: replies.put(None)), payload=payload,
+                    timeout=left)
+        while (reply := _next_reply(replies, alive)) is not None:
             if reply.ok is not None:
                 return reply.ok.payload.to_bytes()
         if time.monotonic() - sent >= 0.9 * left:
             return None
         time.sleep(0.05)
+
+
+def _next_reply(replies: queue.SimpleQueue, alive):
+    """The next reply of a query, or None when the query is over."""
+    while True:
+        try:
+            return replies.get(timeout=0.5)
+        except queue.Empty:
+            if alive is not None:
+                alive()

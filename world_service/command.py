@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 
@@ -26,6 +27,20 @@ def add_rules_arguments(parser: argparse.ArgumentParser) -> None:
 
 def rules_from(args: argparse.Namespace) -> Rules:
     return Rules(not args.any_colour_fusion, args.fusion_reward, args.respawn_delay)
+
+
+def rules_json(text: str) -> Rules:
+    """`--rules '{"fusion_reward": 2.0}'`: the rules as data, as a welcome carries them."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"not JSON: {error}") from None
+    if not isinstance(data, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object of rules, got {text!r}")
+    try:
+        return Rules.from_dict(data)
+    except (TypeError, ValueError) as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def add_endpoint_arguments(parser: argparse.ArgumentParser, listen_default: list[str], connect_default: list[str]):
@@ -63,6 +78,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--view", action="store_true", help="publish the whole grid on world/view every tick")
     parser.add_argument("--log-level", default="warning", choices=("debug", "info", "warning", "error"))
     add_rules_arguments(parser)
+    parser.add_argument("--rules", type=rules_json, metavar="JSON",
+                        help="all the rules as a JSON object, e.g. '{\"fusion_reward\": 2.0}' (instead of the flags)")
     add_endpoint_arguments(parser, [DEFAULT_ENDPOINT], [])
 
 
@@ -71,7 +88,8 @@ def config_from(args: argparse.Namespace) -> WorldConfig:
     if args.cubes > (args.width - 2) * (args.height - 2):
         raise ValueError(f"{args.cubes} cubes do not fit the inner cells of {args.width}x{args.height}")
     return WorldConfig(args.run, args.seed, args.world, args.batch, args.width, args.height, args.cubes,
-                       rules_from(args), args.deadline, args.max_misses, listen, connect, args.free_run, args.view)
+                       args.rules or rules_from(args), args.deadline, args.max_misses, listen, connect,
+                       args.free_run, args.view)
 
 
 def run(args: argparse.Namespace) -> int:

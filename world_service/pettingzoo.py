@@ -71,16 +71,16 @@ class CubeWorldEnv(ParallelEnv):
         cubes: int | None = None,
         max_ticks: int = 1000,
         observation: str = "raw",
-        fusion_needs_both_agent_colours: bool = True,
-        fusion_reward: float = 5.0,
-        respawn_delay: int = 0,
         render_mode: str | None = None,
+        **rules,
     ) -> None:
         """Without a map: a `width` x `height` grid (default 10 x 10) with `agents` agents and
         `cubes` cubes (default 2 and 2, colours alternating from yellow, as igrl's rosters),
         placed at random at every reset.  With a map (text, a file, or a parsed WorldMap) every
         episode starts from it, and the map decides the size and the roster: `width`, `height`,
-        `agents` and `cubes` may then be left out, and are refused if they disagree with it."""
+        `agents` and `cubes` may then be left out, and are refused if they disagree with it.
+        Any other keyword is a rule option (`world_service.rules.Rules`: fusion_reward,
+        respawn_delay, fusion_needs_both_agent_colours)."""
         self.start = _load(map)
         roster = _roster(self.start, width, height, agents, cubes)
         self.width, self.height, self.agent_colours, self.cube_colours = roster
@@ -93,7 +93,7 @@ class CubeWorldEnv(ParallelEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None, 'ansi' or 'human'; got {render_mode!r}")
         self.max_ticks, self.observation, self.render_mode = max_ticks, observation, render_mode
-        self.rules = Rules(fusion_needs_both_agent_colours, fusion_reward, respawn_delay)
+        self.rules = Rules.from_dict(rules)
         self.possible_agents = [f"{COLOUR_NAMES[c]}_{i}" for i, c in enumerate(self.agent_colours)]
         self.agents: list[str] = []
         # One space object per agent, always the same (PettingZoo seeds them one by one).

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import numbers
+from dataclasses import asdict, dataclass, fields
 
 # The colours are the wire's (protocol/messages.py), re-exported as the world's vocabulary.
 from protocol.messages import BLUE as BLUE
@@ -18,7 +19,9 @@ SECTOR_NAMES = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
 
 @dataclass(frozen=True)
 class Rules:
-    """The options of spec section 2; defaults are the spec's."""
+    """The options of spec section 2; defaults are the spec's.  They travel as data (a
+    welcome's `rules`, `igrl world --rules JSON`, a params file's metadata): a new option is
+    a field here, its flag in `world_service.command` and its effect in the engine's kernel."""
 
     fusion_needs_both_agent_colours: bool = True
     """A fusion needs one yellow and one blue pushing agent; off, any two agents fuse."""
@@ -28,8 +31,25 @@ class Rules:
     """Cubes that left the grid at tick t come back at the end of tick t + respawn_delay."""
 
     def __post_init__(self) -> None:
+        for f in fields(self):
+            value, kind = getattr(self, f.name), {"bool": bool, "float": numbers.Real, "int": numbers.Integral}[f.type]
+            if not isinstance(value, kind) or (f.type != "bool" and isinstance(value, bool)):
+                raise ValueError(f"rule {f.name} must be a {f.type}, got {value!r}")
         if self.respawn_delay < 0:
             raise ValueError(f"respawn_delay must be >= 0, got {self.respawn_delay}")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Rules:
+        """The rules of a dict of named options (missing ones at their defaults); unknown names
+        and wrong types are refused by name."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown rule {', '.join(unknown)}; the rules are {', '.join(sorted(known))}")
+        return cls(**data)
 
 
 def alternating_colours(n: int) -> tuple[int, ...]:

@@ -27,7 +27,7 @@ import signal
 import threading
 import time
 from collections import Counter
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -202,7 +202,7 @@ class WorldService:
         log.info("agent %d (%s, %s, %r) welcomed", agent.id, m.COLOURS[agent.colour], agent.learner, agent.label)
         _reply(query, self.keys.join, m.Welcome(agent.id, agent.colour, agent.token, self.config.run,
                                                 [int(s) for s in self.world_seeds], self.engine.tick,
-                                                asdict(self.config.rules)))
+                                                self.config.rules.as_dict()))
 
     def _next_id(self) -> int:
         return max(self.engine.n_agents, max(self.agents, default=-1) + 1)

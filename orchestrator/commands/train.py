@@ -37,7 +37,8 @@ from ..checks import LEARNING_TABLES, UsageError, check_grid, check_memory, chec
 from ..curriculum import Curriculum, load_curriculum, random_placement
 from ..inprocess import InProcessRuntime
 from ..progress import Progress
-from ..training import DEFAULT_TRY_TICKS, Interrupted, RunConfig, TrainResult, run_curriculum
+from ..supervision import DEFAULT_MAX_RESTARTS, Unrecoverable, supervise
+from ..training import DEFAULT_TRY_TICKS, Interrupted, RunConfig, TrainResult
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
 
 EXIT_INTERRUPTED = 130
@@ -75,6 +76,9 @@ def add_parsers(sub, formatter) -> None:
     group.add_argument("--world", type=int_in(0), default=0,
                        help="the first world of the run seed to play (the batch plays worlds WORLD.. WORLD+B-1)")
     group.add_argument("--view", action="store_true", help="the world publishes the whole grid (igrl watch)")
+    group.add_argument("--max-restarts", type=int_in(0), default=DEFAULT_MAX_RESTARTS,
+                       help="deaths of the world or a worker survived: each stops every process, starts them "
+                            "anew and rewinds the run to its last checkpoint (default %(default)s)")
     p.set_defaults(handler=run)
 
 
@@ -254,8 +258,9 @@ def stop_on_signals():
 
 
 def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label: str, extra: dict,
-            more_outputs: list[tuple[str, str]] = ()) -> int:
-    """Run the job on the runtime `runtime_factory()` builds, once everything is checked;
+            more_outputs: list[tuple[str, str]] = (), max_restarts: int = 0) -> int:
+    """Run the job on the runtime `runtime_factory()` builds, once everything is checked,
+    supervised (`orchestrator.supervision`: up to `max_restarts` deaths of its processes);
     write the outputs."""
     resume = resumed(args, config)
     out, curve_path = checked_outputs(args, more_outputs)
@@ -264,9 +269,21 @@ def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label:
     meter = Progress(label, total, not args.quiet, done_before=first_tick)
     failed_checkpoint: list[OSError] = []
 
+    runtimes = []  # the one running, then each restarted one
+
+    def start():
+        runtimes.append(runtime_factory())
+        return runtimes[-1]
+
     def progress(tick: int, curve) -> None:
         last = f"{curve.efficiency[-1].mean:.1f} fusions/1000 ticks" if curve.efficiency else "no window yet"
-        meter.update(tick, f"{last}, {len(runtime.agents)} agents")
+        meter.update(tick, f"{last}, {len(runtimes[-1].agents)} agents")
+
+    def restarting(death, checkpoint) -> None:
+        meter.close()
+        since = f"its last checkpoint (tick {checkpoint.meta['ticks']})" if checkpoint else "the start"
+        print(f"igrl {args.command}: {death.child.name} {death.how}; every process starts anew and the run rewinds "
+              f"to {since}", file=sys.stderr, flush=True)
 
     def checkpoint_failed(error: OSError) -> None:
         if not failed_checkpoint:
@@ -277,10 +294,17 @@ def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label:
 
     began = time.perf_counter()
     with stop_on_signals() as stop:
-        runtime = runtime_factory()
         try:
-            result = run_curriculum(config, runtime, resume=resume, stop=stop, on_progress=progress,
-                                    on_checkpoint_error=checkpoint_failed)
+            result = supervise(config, start, resume, max_restarts, restarting, stop=stop, on_progress=progress,
+                               on_checkpoint_error=checkpoint_failed)
+        except Unrecoverable as failure:
+            meter.close()
+            kept = (f"the last checkpoint (tick {failure.last.meta['ticks']}) is in {out}; continue with the same "
+                    f"command and --resume {out}" if failure.last is not None and not failure.last.meta["complete"]
+                    and out.is_file() else "no checkpoint was written")
+            print(f"igrl {args.command}: error: {failure}, more than --max-restarts {max_restarts}; {kept} "
+                  f"(logs in {extra.get('run_dir', 'the run folder')}/logs/)", file=sys.stderr)
+            return EXIT_RUNTIME
         except Interrupted as interrupted:
             meter.close()
             where = str(out)
@@ -300,8 +324,6 @@ def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label:
                     not failed_checkpoint else "no checkpoint was written")
             print(f"igrl {args.command}: stopped at once; {kept}", file=sys.stderr)
             return EXIT_INTERRUPTED
-        finally:
-            runtime.close()
     meter.close()
     try:
         params.save(out, result.tables)
@@ -374,16 +396,25 @@ def train(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..zenoh_runtime import ZenohRuntime
+    from ..zenoh_runtime import RuntimeFailure, ZenohRuntime
 
     config = config_from(args, args.batch or DEFAULT_BATCH, args.world)
     where = args.listen or (DEFAULT_ENDPOINT if _port_free(DEFAULT_ENDPOINT) else free_loopback_endpoint())
     run_dir = Path(args.run_dir) if args.run_dir else Path(f"{args.out}.run")
+    started = []
 
     def start():
-        runtime = ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
-                               deadline=args.deadline, max_misses=args.max_misses,
-                               checkpoint_every=args.checkpoint_every, view=args.view, batch=config.batch)
+        for attempt in range(5 if started else 1):  # a restarted world may find its port still held a moment
+            try:
+                runtime = ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
+                                       deadline=args.deadline, max_misses=args.max_misses,
+                                       checkpoint_every=args.checkpoint_every, view=args.view, batch=config.batch)
+                break
+            except RuntimeFailure:
+                if attempt == 4 or not started:
+                    raise
+                time.sleep(1.0)
+        started.append(runtime)
         if not args.quiet:  # once the world is up
             print(f"igrl run {args.run_id}: world service at {where}; attach more agents with:\n"
                   f"  igrl attach {args.run_id} --connect {where} --colour yellow --copy-from 0\n"
@@ -392,7 +423,7 @@ def run(args: argparse.Namespace) -> int:
 
     return execute(args, config, start, f"run {args.run_id}",
                    {"runtime": "zenoh", "run_id": args.run_id, "endpoint": where, "run_dir": str(run_dir)},
-                   more_outputs=[(str(run_dir / "logs" / "world.log"), "--run-dir")])
+                   more_outputs=[(str(run_dir / "logs" / "world.log"), "--run-dir")], max_restarts=args.max_restarts)
 
 
 def _port_free(where: str) -> bool:

@@ -171,7 +171,7 @@ def test_an_interrupt_with_a_full_disk_saves_elsewhere(tmp_path, monkeypatch, ca
         return real_run(config, runtime, stop=stop, **{**options, "on_progress": progress})
 
     monkeypatch.setattr(params, "save", full_disk)
-    monkeypatch.setattr("orchestrator.commands.train.run_curriculum", stop_after_the_first_try)
+    monkeypatch.setattr("orchestrator.supervision.run_curriculum", stop_after_the_first_try)
     status = cli.main(["train", "--ticks", "400", "--try-ticks", "20", "--size", "5", "--quiet", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 130, err

@@ -25,7 +25,8 @@ def payloads() -> list[bytes]:
             msgpack.packb({**good, "action": 7}), msgpack.packb({**good, "agent": 5}), b"\x00" * 70_000,
             msgpack.packb(good), msgpack.packb({**good, "tick": 10**6}),
             msgpack.packb({"v": PROTOCOL_VERSION, "type": "leave", "agent": 0, "token": "f" * 16}),
-            msgpack.packb({"v": PROTOCOL_VERSION, "type": "join", "colour": 7, "learner": "x", "label": "", "batch": 1}),
+            msgpack.packb({"v": PROTOCOL_VERSION, "type": "join", "colour": 7, "learner": "x", "label": "",
+                           "batch": 1}),
             msgpack.packb({"v": PROTOCOL_VERSION, "type": "control", "op": "explode", "args": {}})]
 
 

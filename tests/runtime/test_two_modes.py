@@ -17,9 +17,9 @@ from agent_worker import params
 from agent_worker.registry import LearnerSpec
 from orchestrator.curriculum import Curriculum, Experiment, load_curriculum
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
-from orchestrator.zenoh_runtime import ZenohRuntime
+from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
 from protocol.session import free_loopback_endpoint
-from world_service.rules import alternating_colours
+from world_service.rules import Rules, alternating_colours
 
 SEED = 11
 
@@ -49,10 +49,11 @@ def assert_same(a, b) -> None:
     assert a.tables.meta["agents"] == b.tables.meta["agents"]
 
 
-@pytest.mark.parametrize("learner, batch", [(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1),
-                                            (LearnerSpec("qlearning"), 1), (LearnerSpec("olpomdp"), 5)])
-def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner, batch):
-    config = RunConfig(short_paper(), seed=SEED, batch=batch, learner=learner, window=200)
+@pytest.mark.parametrize("learner, batch, rules", [
+    (LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1, Rules()), (LearnerSpec("qlearning"), 1, Rules()),
+    (LearnerSpec("olpomdp"), 5, Rules(fusion_needs_both_agent_colours=False, fusion_reward=2.5, respawn_delay=2))])
+def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner, batch, rules):
+    config = RunConfig(short_paper(), seed=SEED, batch=batch, learner=learner, window=200, rules=rules)
     inprocess = train_in_process(config)
     assert np.abs(inprocess.tables.theta).sum() > 0 and sum(e.mean for e in inprocess.curve.efficiency) > 0
     assert_same(inprocess, zenoh_run(config, tmp_path, "fixed"))
@@ -86,9 +87,10 @@ def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path):
     assert_same(train_in_process(config), multiprocess)
 
 
-def test_kill_9_of_a_worker_mid_run(tmp_path):
-    """The world goes on, the run ends normally, and the killed agent's last checkpoint loads
-    and can be attached again."""
+def test_kill_9_of_a_worker_mid_run_is_noticed_at_once(tmp_path):
+    """The runtime watches its processes: the next request after a kill raises ProcessDied
+    naming the worker (within a second, not at the end of a long try), and the killed
+    agent's last checkpoint loads."""
     runtime = ZenohRuntime("killed", SEED, RunConfig(short_paper()).rules, tmp_path, free_loopback_endpoint(),
                            checkpoint_every=50)
     try:
@@ -98,18 +100,14 @@ def test_kill_9_of_a_worker_mid_run(tmp_path):
             runtime.run_try(50, None)
         victim = runtime._workers[agents[1]]
         victim.process.kill()
-        for _ in range(3):
-            assert runtime.run_try(50, None).shape == (1, 50)  # the world goes on without it
-        assert sorted(runtime.agents) == [agents[0], agents[2]]
-        checkpoint = tmp_path / "agents" / f"agent-{agents[1]}.npz"
-        saved = params.load(checkpoint)
+        began = time.monotonic()
+        with pytest.raises(ProcessDied, match="agent-killed-1 was killed by signal 9") as died:
+            runtime.run_try(100_000, None)  # far longer than the test: the death ends it
+        assert died.value.child is victim and time.monotonic() - began < 5
+        saved = params.load(tmp_path / "agents" / f"agent-{agents[1]}.npz")
         assert saved.meta["ticks_acted"] >= 100
-        again = runtime.add_agent(1, LearnerSpec("olpomdp"), saved.theta[0], {"restarted_from": str(checkpoint)})
-        runtime.run_try(20, None)
-        assert np.array_equal(runtime.params(again), runtime.policy(again)) and again not in agents
     finally:
         runtime.close()
-    assert "left: its worker is gone" in (tmp_path / "logs" / "world.log").read_text()
 
 
 def test_igrl_run_and_igrl_train_write_the_same_parameters(tmp_path):

@@ -1,0 +1,151 @@
+"""`igrl run` under kill -9, as a user meets it: a worker or the world killed while the run is
+under way (also while the group grows by cloning, and while checkpoints flush and read every
+agent's tables) is restarted with every other process, the run rewinds to its last checkpoint
+and ends with exactly the parameters of the undisturbed run; more deaths than --max-restarts
+end the run with one line, status 1, and a checkpoint that --resume finishes exactly."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agent_worker import params
+from protocol.session import free_loopback_endpoint
+
+IGRL = str(Path(sys.executable).with_name("igrl"))
+GROWING = ("[[experiment]]\nticks=6\ntries=100\nmap='''\n......\n.YybB.\n......\n'''\n"
+           "[[experiment]]\nticks=50\ntries=20\nrandom={width=8,height=8}\n"
+           "[[experiment]]\nticks=50\ntries=30\nrandom={width=8,height=8}\nagents=4\ncubes=2\n")
+
+
+def job(tmp_path: Path, every: int = 200) -> list[str]:
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text(GROWING)
+    return ["--curriculum", str(curriculum), "--seed", "4", "--batch", "2", "--checkpoint-every", str(every)]
+
+
+def oracle(tmp_path: Path, options: list[str]) -> np.ndarray:
+    out = tmp_path / "train.npz"
+    subprocess.run([IGRL, "train", *options, "--out", str(out), "--quiet"], check=True)
+    return params.load(out).theta
+
+
+def children(pid: int, module: str) -> list[int]:
+    """Live children of `pid` running `python -m module`."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            command = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z" and module.encode() in command:
+            found.append(int(entry.name))
+    return sorted(found)
+
+
+def wait_for(condition, timeout: float = 60.0, process=None) -> None:
+    due = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < due, "the condition never came"
+        assert process is None or process.poll() is None, "the run ended first"
+        time.sleep(0.02)
+
+
+class Run:
+    """`igrl run` as a subprocess, always stopped at the end."""
+
+    def __init__(self, tmp_path: Path, options: list[str], out: Path, *more: str) -> None:
+        self.out = out
+        self.process = subprocess.Popen([IGRL, "run", *options, "--out", str(out), "--run-id", "killed",
+                                         "--listen", free_loopback_endpoint(), "--quiet", *more],
+                                        stderr=subprocess.PIPE, text=True)
+
+    def kill(self, module: str, which: int = 0) -> None:
+        os.kill(children(self.process.pid, module)[which], signal.SIGKILL)
+
+    def finish(self, timeout: float = 180.0) -> tuple[int, str]:
+        try:
+            _, err = self.process.communicate(timeout=timeout)
+        finally:
+            if self.process.poll() is None:  # a failed test: its world and workers go too
+                for pid in children(self.process.pid, "_service") + children(self.process.pid, "agent_worker"):
+                    os.killpg(pid, signal.SIGKILL)
+                self.process.kill()
+                self.process.communicate()
+        return self.process.returncode, err
+
+
+def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):
+    options = job(tmp_path)
+    run = Run(tmp_path, options, tmp_path / "run.npz")
+    try:
+        wait_for(lambda: (tmp_path / "run.npz").exists(), process=run.process)  # a first checkpoint
+        run.kill("agent_worker", 1)
+    finally:
+        status, err = run.finish()
+    assert status == 0, err
+    assert "agent-killed-1 was killed by signal 9" in err and "rewinds to its last checkpoint (tick" in err
+    assert "Traceback" not in err
+    assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
+
+
+def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):
+    options = job(tmp_path)
+    run = Run(tmp_path, options, tmp_path / "run.npz")
+    try:
+        wait_for(lambda: (tmp_path / "run.npz").exists(), process=run.process)
+        run.kill("world_service")
+    finally:
+        status, err = run.finish()
+    assert status == 0, err
+    assert "world was killed by signal 9" in err and "Traceback" not in err
+    assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
+
+
+def test_a_worker_killed_while_the_group_grows_and_checkpoints_flush(tmp_path):
+    """Checkpoints every 50 ticks (each a flush and a policy read of every agent); the kill
+    comes as the third worker, the first clone, starts."""
+    options = job(tmp_path, every=50)
+    run = Run(tmp_path, options, tmp_path / "run.npz")
+    try:
+        wait_for(lambda: len(children(run.process.pid, "agent_worker")) >= 3, timeout=120, process=run.process)
+        run.kill("agent_worker", 0)
+    finally:
+        status, err = run.finish()
+    assert status == 0, err
+    assert "was killed by signal 9" in err and "Traceback" not in err
+    final = params.load(tmp_path / "run.npz")
+    assert final.theta.shape == (2, 4, 256, 4)
+    assert np.array_equal(final.theta, oracle(tmp_path, options))
+
+
+def test_more_deaths_than_allowed_end_in_one_line_and_resume_finishes_the_run(tmp_path):
+    options = job(tmp_path)
+    out = tmp_path / "run.npz"
+    run = Run(tmp_path, options, out, "--max-restarts", "0")
+    try:
+        wait_for(lambda: out.exists(), process=run.process)
+        run.kill("agent_worker", 0)
+    finally:
+        status, err = run.finish()
+    assert status == 1, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "agent-killed-0 was killed by signal 9" in lines[0] and "--max-restarts 0" in lines[0]
+    assert f"--resume {out}" in lines[0]
+    checkpoint = params.load(out)
+    assert checkpoint.meta["complete"] is False and checkpoint.meta["ticks"] > 0
+    resumed = subprocess.run([IGRL, "run", *options, "--out", str(out), "--run-id", "resumed", "--quiet",
+                              "--listen", free_loopback_endpoint(), "--resume", str(out)],
+                             capture_output=True, text=True, timeout=180)
+    assert resumed.returncode == 0, resumed.stderr
+    assert np.array_equal(params.load(out).theta, oracle(tmp_path, options))
