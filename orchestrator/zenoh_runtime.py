@@ -71,13 +71,14 @@ class ZenohRuntime:
         world_args = ["--run", run, "--seed", str(seed), "--world", str(world), "--batch", str(batch),
                       "--listen", endpoint,
                       "--deadline", str(deadline), "--max-misses", str(max_misses),
-                      "--rules", json.dumps(rules.as_dict()), "--log-level", "info"]
+                      "--rules", json.dumps(rules.as_dict()), "--log-level", "info", "--orchestrated"]
         if view:
             world_args.append("--view")
         self.world = self.processes.start("world", "world_service", world_args)
         try:
             self.session = open_session(listen=[listen], connect=[endpoint])
             self._subscription = self.session.declare_subscriber(self.keys.events, self._events.put)
+            self._token = self.session.liveliness().declare_token(self.keys.orchestrator_alive)
             self._wait_for_world()
         except BaseException:
             self.processes.close()
@@ -223,6 +224,7 @@ class ZenohRuntime:
             pass
         finally:
             self.processes.close()
+            self._token.undeclare()
             self._subscription.undeclare()
             self.session.close()
 

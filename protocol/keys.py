@@ -6,6 +6,7 @@
     igrl/<run>/world/metrics        the world's metrics, published about once a second
     igrl/<run>/world/events         agents attached, left, detached
     igrl/<run>/world/view           the whole grid, only while the view is switched on
+    igrl/<run>/orchestrator/alive   liveliness token of the orchestrator that drives the run
     igrl/<run>/agent/<id>/tick      world -> that agent only: perception, reward, new try, stop
     igrl/<run>/agent/<id>/action    that agent -> world: action or leave
     igrl/<run>/agent/<id>/alive     liveliness token of the agent's worker
@@ -64,6 +65,10 @@ class Keys:
     @property
     def view(self) -> str:
         return f"{self.root}/world/view"
+
+    @property
+    def orchestrator_alive(self) -> str:
+        return f"{self.root}/orchestrator/alive"
 
     def tick(self, agent: int) -> str:
         return f"{self.root}/agent/{agent}/tick"

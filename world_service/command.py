@@ -76,6 +76,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="without an orchestrator: tries of TICKS ticks from random placement while agents "
                              "are attached (default: wait for control requests)")
     parser.add_argument("--view", action="store_true", help="publish the whole grid on world/view every tick")
+    parser.add_argument("--orchestrated", action="store_true",
+                        help="shut down (every agent stopped) when the orchestrator's liveliness token is gone "
+                             "(igrl run starts its world so)")
     parser.add_argument("--log-level", default="warning", choices=("debug", "info", "warning", "error"))
     add_rules_arguments(parser)
     parser.add_argument("--rules", type=rules_json, metavar="JSON",
@@ -89,7 +92,7 @@ def config_from(args: argparse.Namespace) -> WorldConfig:
         raise ValueError(f"{args.cubes} cubes do not fit the inner cells of {args.width}x{args.height}")
     return WorldConfig(args.run, args.seed, args.world, args.batch, args.width, args.height, args.cubes,
                        args.rules or rules_from(args), args.deadline, args.max_misses, listen, connect,
-                       args.free_run, args.view)
+                       args.free_run, args.view, orchestrated=args.orchestrated)
 
 
 def run(args: argparse.Namespace) -> int:

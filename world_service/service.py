@@ -72,6 +72,8 @@ class WorldConfig:
     on, while agents are attached (0: wait for control requests)."""
     view: bool = False
     """Publish the whole grid on world/view after every tick."""
+    orchestrated: bool = False
+    """Shut down when the orchestrator's liveliness token, once seen, is gone (igrl run)."""
     metrics_every: float = 1.0
 
 
@@ -122,6 +124,9 @@ class WorldService:
             s.declare_queryable(self.keys.control, self.inbox.callback("control")),
             s.liveliness().declare_subscriber(self.keys.every_alive, self.inbox.callback("alive")),
         ]
+        if config.orchestrated:
+            self._declared.append(s.liveliness().declare_subscriber(
+                self.keys.orchestrator_alive, self.inbox.callback("orchestrator"), history=True))
         self._metrics = s.declare_publisher(self.keys.metrics)
         self._events = s.declare_publisher(self.keys.events, congestion_control=RELIABLE)
         self._view = s.declare_publisher(self.keys.view)
@@ -172,6 +177,9 @@ class WorldService:
             self._alive(payload)
         elif kind == HOT:
             self._agent_message(payload, None, None)
+        elif kind == "orchestrator" and not str(payload.kind).endswith("PUT"):
+            log.warning("the orchestrator is gone: shutting down")
+            self.stopping.set()
 
     def _attached(self) -> list[Agent]:
         return self._roster

@@ -149,3 +149,29 @@ def test_more_deaths_than_allowed_end_in_one_line_and_resume_finishes_the_run(tm
                              capture_output=True, text=True, timeout=180)
     assert resumed.returncode == 0, resumed.stderr
     assert np.array_equal(params.load(out).theta, oracle(tmp_path, options))
+
+
+def test_igrl_run_killed_takes_its_world_and_workers_with_it(tmp_path):
+    """No orphans: the world sees the orchestrator's liveliness token go, stops every worker
+    (each saves its checkpoint) and exits."""
+    options = job(tmp_path)
+    run = Run(tmp_path, options, tmp_path / "run.npz")
+    left: list[int] = []
+    try:
+        wait_for(lambda: (tmp_path / "run.npz").exists(), process=run.process)
+        left = children(run.process.pid, "world_service") + children(run.process.pid, "agent_worker")
+        assert len(left) == 3
+        run.process.kill()
+        run.finish()
+        wait_for(lambda: not any(Path(f"/proc/{pid}").exists() and "Z" not in
+                                 Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+                                 for pid in left), timeout=20)
+    finally:
+        for pid in left:
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except OSError:
+                pass
+    saved = sorted((tmp_path / "run.npz.run" / "agents").iterdir())
+    assert [p.name for p in saved] == ["agent-0.npz", "agent-1.npz"]
+    assert "the orchestrator is gone" in (tmp_path / "run.npz.run" / "logs" / "world.log").read_text()
