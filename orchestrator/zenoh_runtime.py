@@ -30,6 +30,7 @@ from protocol.session import ANY_LOOPBACK_PORT, ask, free_loopback_endpoint, ope
 from world_service.maps import WorldMap, render_map
 from world_service.rules import Rules
 
+from .journal import Journal
 from .launch import Child, Processes
 
 START_TIMEOUT = 30.0
@@ -68,6 +69,10 @@ class ZenohRuntime:
         self._events: queue.SimpleQueue = queue.SimpleQueue()
         self._launched = 0
         self._broken = False  # a process died: the run cannot go on
+        self._launched_lineage: dict[str, dict] = {}  # label -> lineage of the workers started here
+        self.journal = Journal(self.run_dir / "journal.jsonl")
+        self.journal.write("start", run=run, seed=seed, batch=batch, first_world=world, endpoint=endpoint,
+                           rules=rules.as_dict())
         world_args = ["--run", run, "--seed", str(seed), "--world", str(world), "--batch", str(batch),
                       "--listen", endpoint,
                       "--deadline", str(deadline), "--max-misses", str(max_misses),
@@ -134,6 +139,12 @@ class ZenohRuntime:
                 event = m.decode(sample.payload.to_bytes(), m.Event)
             except m.ProtocolError:
                 continue
+            ours = event.label in self._launched_lineage
+            self.journal.write(event.kind, agent=event.agent, colour=event.colour, tick=event.tick,
+                               by="orchestrator" if ours else "hand", label=event.label,
+                               **({"reason": event.reason} if event.reason else {}),
+                               **({"lineage": self._launched_lineage[event.label]}
+                                  if ours and event.kind == "attached" else {}))
             if event.kind == "attached":
                 self._agents[event.agent] = event.colour
                 if until_label is not None and event.label == until_label:
@@ -155,6 +166,7 @@ class ZenohRuntime:
                   lineage: dict | None = None) -> int:
         label = f"{self.run}-{self._launched}"
         self._launched += 1
+        self._launched_lineage[label] = dict(lineage or {})
         args = ["--run", self.run, "--colour", str(colour), "--learner", learner.name,
                 "--learner-config", json.dumps(dict(learner.config)), "--connect", self.endpoint,
                 "--label", label, "--checkpoint", str(self.run_dir / "agents" / "agent-{agent}.npz"),
@@ -215,6 +227,7 @@ class ZenohRuntime:
         death the world may be in the middle of a try, where control waits: it is signalled
         instead (it stops at the next tick and shuts down the same way)."""
         try:
+            self._drain_events()  # the journal gets what the world said last
             if self.world.process.poll() is None and self._broken:
                 self.processes.close(grace=10.0)
             elif self.world.process.poll() is None:

@@ -281,6 +281,10 @@ def execute(args: argparse.Namespace, config: RunConfig, runtime_factory, label:
 
     def restarting(death, checkpoint) -> None:
         meter.close()
+        journal = getattr(runtimes[-1], "journal", None)
+        if journal is not None:
+            journal.write("died", process=death.child.name, how=death.how,
+                          rewound_to=checkpoint.meta["ticks"] if checkpoint else 0)
         since = f"its last checkpoint (tick {checkpoint.meta['ticks']})" if checkpoint else "the start"
         print(f"igrl {args.command}: {death.child.name} {death.how}; every process starts anew and the run rewinds "
               f"to {since}", file=sys.stderr, flush=True)

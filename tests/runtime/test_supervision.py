@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from agent_worker import params
+from orchestrator.journal import Journal
 from protocol.session import free_loopback_endpoint
 
 IGRL = str(Path(sys.executable).with_name("igrl"))
@@ -96,6 +97,10 @@ def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tm
     assert "agent-killed-1 was killed by signal 9" in err and "rewinds to its last checkpoint (tick" in err
     assert "Traceback" not in err
     assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
+    journal = Journal(tmp_path / "run.npz.run" / "journal.jsonl").read()
+    died = [e for e in journal if e["event"] == "died"]
+    assert len(died) == 1 and died[0]["process"] == "agent-killed-1" and died[0]["rewound_to"] > 0
+    assert [e["event"] for e in journal].count("start") == 2
 
 
 def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):

@@ -16,6 +16,7 @@ import pytest
 from agent_worker import params
 from agent_worker.registry import LearnerSpec
 from orchestrator.curriculum import Curriculum, Experiment, load_curriculum
+from orchestrator.journal import Journal
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
 from protocol.session import free_loopback_endpoint
@@ -184,3 +185,7 @@ def test_igrl_attach_joins_an_orchestrated_run_mid_curriculum(tmp_path):
     assert sorted(final.colours.tolist()) == [0, 0, 1] and len(final.meta["agents"]) == 3
     extra = params.load(tmp_path / "extra.npz")
     assert extra.meta["ticks_acted"] > 0 and extra.meta["agents"][0]["lineage"]["cloned_from"] == 0
+    journal = Journal(tmp_path / "run.npz.run" / "journal.jsonl").read()
+    by_hand = [e for e in journal if e.get("by") == "hand"]
+    assert [e["event"] for e in by_hand][:1] == ["attached"] and by_hand[0]["colour"] == 0
+    assert all(e["tick"] >= 0 for e in by_hand)
