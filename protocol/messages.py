@@ -66,7 +66,7 @@ def _get(d: dict, name: str) -> Any:
 # The checks test `type(value) is ...`: msgpack gives exact ints, floats, strs and bools, and a
 # bool is not an int here.  They are on the hot path of every tick, hence terse.
 
-def _int(d: dict, name: str, low: int, high: int) -> int:
+def int_field(d: dict, name: str, low: int, high: int) -> int:
     value = d.get(name, _MISSING)
     if type(value) is not int or not low <= value <= high:
         _get(d, name)
@@ -74,12 +74,12 @@ def _int(d: dict, name: str, low: int, high: int) -> int:
     return value
 
 
-def _optional_int(d: dict, name: str, low: int, high: int) -> int | None:
+def optional_int_field(d: dict, name: str, low: int, high: int) -> int | None:
     value = d.get(name, _MISSING)
-    return None if value is None else _int(d, name, low, high)
+    return None if value is None else int_field(d, name, low, high)
 
 
-def _float(d: dict, name: str) -> float:
+def float_field(d: dict, name: str) -> float:
     value = d.get(name, _MISSING)
     if type(value) is float:
         if math.isfinite(value):
@@ -90,7 +90,7 @@ def _float(d: dict, name: str) -> float:
     raise ProtocolError("field", f"{name!r} must be a finite number, got {value!r}")
 
 
-def _bool(d: dict, name: str) -> bool:
+def bool_field(d: dict, name: str) -> bool:
     value = d.get(name, _MISSING)
     if type(value) is not bool:
         _get(d, name)
@@ -98,7 +98,7 @@ def _bool(d: dict, name: str) -> bool:
     return value
 
 
-def _str(d: dict, name: str, longest: int = 256) -> str:
+def str_field(d: dict, name: str, longest: int = 256) -> str:
     value = d.get(name, _MISSING)
     if type(value) is not str or len(value) > longest:
         _get(d, name)
@@ -106,29 +106,29 @@ def _str(d: dict, name: str, longest: int = 256) -> str:
     return value
 
 
-def _table(d: dict, name: str) -> dict:
+def table_field(d: dict, name: str) -> dict:
     value = _get(d, name)
     if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
         raise ProtocolError("field", f"{name!r} must be a map with string keys")
     return value
 
 
-def _bytes(d: dict, name: str) -> bytes:
+def bytes_field(d: dict, name: str) -> bytes:
     value = _get(d, name)
     if type(value) is not bytes:
         raise ProtocolError("field", f"{name!r} must be binary")
     return value
 
 
-def _optional_bytes(d: dict, name: str) -> bytes | None:
-    return None if d.get(name, _MISSING) is None else _bytes(d, name)
+def optional_bytes_field(d: dict, name: str) -> bytes | None:
+    return None if d.get(name, _MISSING) is None else bytes_field(d, name)
 
 
-def _seeds(d: dict, name: str) -> list[int]:
-    return _ints(d, name, 0, U64, MAX_BATCH, shortest=1)
+def seeds_field(d: dict, name: str) -> list[int]:
+    return ints_field(d, name, 0, U64, MAX_BATCH, shortest=1)
 
 
-def _ints(d: dict, name: str, low: int, high: int, longest: int, shortest: int = 0) -> list[int]:
+def ints_field(d: dict, name: str, low: int, high: int, longest: int, shortest: int = 0) -> list[int]:
     value = _get(d, name)
     if type(value) is not list or not shortest <= len(value) <= longest or not all(
             type(v) is int and low <= v <= high for v in value):
@@ -177,7 +177,8 @@ class JoinRequest(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "colour", 0, 1), _str(d, "learner"), _str(d, "label"), _int(d, "batch", 0, MAX_BATCH))
+        return cls(int_field(d, "colour", 0, 1), str_field(d, "learner"), str_field(d, "label"),
+                   int_field(d, "batch", 0, MAX_BATCH))
 
 
 @dataclass(slots=True)
@@ -196,8 +197,9 @@ class Welcome(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "agent", 0, I63), _int(d, "colour", 0, 1), _str(d, "token", 64), _str(d, "run", 64),
-                   _seeds(d, "world_seeds"), _int(d, "tick", 0, I63), _table(d, "rules"))
+        return cls(int_field(d, "agent", 0, I63), int_field(d, "colour", 0, 1), str_field(d, "token", 64),
+                   str_field(d, "run", 64),
+                   seeds_field(d, "world_seeds"), int_field(d, "tick", 0, I63), table_field(d, "rules"))
 
 
 @dataclass(slots=True)
@@ -209,7 +211,7 @@ class Refused(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_str(d, "reason", 1024))
+        return cls(str_field(d, "reason", 1024))
 
 
 @dataclass(slots=True)
@@ -225,8 +227,8 @@ class Tick(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "tick", 0, I63), _optional_int(d, "obs", 0, 1023), _float(d, "reward"),
-                   _bool(d, "new_try"))
+        return cls(int_field(d, "tick", 0, I63), optional_int_field(d, "obs", 0, 1023), float_field(d, "reward"),
+                   bool_field(d, "new_try"))
 
 
 @dataclass(slots=True)
@@ -242,8 +244,8 @@ class Action(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "agent", 0, I63), _int(d, "tick", 0, I63), _str(d, "token", 64),
-                   _optional_int(d, "action", 0, 3))
+        return cls(int_field(d, "agent", 0, I63), int_field(d, "tick", 0, I63), str_field(d, "token", 64),
+                   optional_int_field(d, "action", 0, 3))
 
 
 @dataclass(slots=True)
@@ -259,7 +261,8 @@ class Ticks(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "tick", 0, I63), _optional_bytes(d, "obs"), _bytes(d, "reward"), _bool(d, "new_try"))
+        return cls(int_field(d, "tick", 0, I63), optional_bytes_field(d, "obs"), bytes_field(d, "reward"),
+                   bool_field(d, "new_try"))
 
     def arrays(self, batch: int) -> tuple[np.ndarray | None, np.ndarray]:
         """(obs as int64 or None, rewards as float64), each of `batch` worlds, or ProtocolError."""
@@ -290,8 +293,8 @@ class Actions(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "agent", 0, I63), _int(d, "tick", 0, I63), _str(d, "token", 64),
-                   _optional_bytes(d, "actions"))
+        return cls(int_field(d, "agent", 0, I63), int_field(d, "tick", 0, I63), str_field(d, "token", 64),
+                   optional_bytes_field(d, "actions"))
 
 
 def tick_for(tick: int, obs: np.ndarray | None, reward: np.ndarray, new_try: bool) -> Tick | Ticks:
@@ -332,7 +335,7 @@ class Leave(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "agent", 0, I63), _str(d, "token", 64))
+        return cls(int_field(d, "agent", 0, I63), str_field(d, "token", 64))
 
 
 @dataclass(slots=True)
@@ -345,7 +348,7 @@ class Stop(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_str(d, "reason", 1024))
+        return cls(str_field(d, "reason", 1024))
 
 
 @dataclass(slots=True)
@@ -358,7 +361,7 @@ class PolicyGet(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_optional_int(d, "world", 0, MAX_BATCH - 1))
+        return cls(optional_int_field(d, "world", 0, MAX_BATCH - 1))
 
 
 @dataclass(slots=True)
@@ -375,8 +378,9 @@ class PolicySet(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_ints(d, "shape", 1, 1 << 20, 3, shortest=3), _bytes(d, "params"), _table(d, "lineage"),
-                   _optional_int(d, "world", 0, MAX_BATCH - 1))
+        return cls(ints_field(d, "shape", 1, 1 << 20, 3, shortest=3), bytes_field(d, "params"),
+                   table_field(d, "lineage"),
+                   optional_int_field(d, "world", 0, MAX_BATCH - 1))
 
 
 @dataclass(slots=True)
@@ -397,9 +401,10 @@ class Policy(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "agent", 0, I63), _table(d, "learner"), _ints(d, "shape", 1, 1 << 20, 3, shortest=3),
-                   _bytes(d, "params"), _int(d, "tick", 0, I63), _table(d, "lineage"),
-                   _optional_int(d, "world", 0, MAX_BATCH - 1))
+        return cls(int_field(d, "agent", 0, I63), table_field(d, "learner"),
+                   ints_field(d, "shape", 1, 1 << 20, 3, shortest=3),
+                   bytes_field(d, "params"), int_field(d, "tick", 0, I63), table_field(d, "lineage"),
+                   optional_int_field(d, "world", 0, MAX_BATCH - 1))
 
     def tables(self) -> np.ndarray:
         """The tables, (k, n_obs, n_actions) float64, or ProtocolError."""
@@ -432,10 +437,10 @@ class Control(Message):
 
     @classmethod
     def read(cls, d):
-        op = _str(d, "op", 32)
+        op = str_field(d, "op", 32)
         if op not in CONTROL_OPS:
             raise ProtocolError("field", f"unknown control op {op!r}; known: {', '.join(CONTROL_OPS)}")
-        return cls(op, _table(d, "args"))
+        return cls(op, table_field(d, "args"))
 
 
 @dataclass(slots=True)
@@ -449,7 +454,7 @@ class Done(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_str(d, "op", 32), _table(d, "result"))
+        return cls(str_field(d, "op", 32), table_field(d, "result"))
 
 
 @dataclass(slots=True)
@@ -461,7 +466,7 @@ class Failed(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_str(d, "reason", 4096))
+        return cls(str_field(d, "reason", 4096))
 
 
 @dataclass(slots=True)
@@ -479,9 +484,10 @@ class Metrics(Message):
 
     @classmethod
     def read(cls, d):
-        efficiency = None if _get(d, "efficiency") is None else _float(d, "efficiency")
-        return cls(_int(d, "tick", 0, I63), _int(d, "fusions", 0, I63), _float(d, "ticks_per_second"),
-                   _int(d, "agents", 0, I63), _table(d, "rejections"), _int(d, "missed", 0, I63), efficiency)
+        efficiency = None if _get(d, "efficiency") is None else float_field(d, "efficiency")
+        return cls(int_field(d, "tick", 0, I63), int_field(d, "fusions", 0, I63), float_field(d, "ticks_per_second"),
+                   int_field(d, "agents", 0, I63), table_field(d, "rejections"), int_field(d, "missed", 0, I63),
+                   efficiency)
 
 
 @dataclass(slots=True)
@@ -498,8 +504,9 @@ class Event(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_str(d, "kind", 32), _int(d, "agent", 0, I63), _int(d, "colour", 0, 1), _int(d, "tick", 0, I63),
-                   _str(d, "reason", 1024), _str(d, "label"))
+        return cls(str_field(d, "kind", 32), int_field(d, "agent", 0, I63), int_field(d, "colour", 0, 1),
+                   int_field(d, "tick", 0, I63),
+                   str_field(d, "reason", 1024), str_field(d, "label"))
 
 
 @dataclass(slots=True)
@@ -512,7 +519,7 @@ class View(Message):
 
     @classmethod
     def read(cls, d):
-        return cls(_int(d, "tick", 0, I63), _str(d, "map", MAX_MESSAGE_BYTES))
+        return cls(int_field(d, "tick", 0, I63), str_field(d, "map", MAX_MESSAGE_BYTES))
 
 
 TYPES: dict[str, type[Message]] = {
@@ -545,8 +552,9 @@ def decode(payload: bytes, *accepted: type[Message]) -> Message:
         raise ProtocolError("garbage", f"not msgpack ({type(error).__name__})") from None
     if not isinstance(data, dict):
         raise ProtocolError("garbage", f"a message is a msgpack map, got {type(data).__name__}")
-    if data.get("v") != PROTOCOL_VERSION:
-        raise ProtocolError("version", f"protocol version {data.get('v')!r}; this igrl speaks {PROTOCOL_VERSION}")
+    version = data.get("v")
+    if type(version) is not int or version != PROTOCOL_VERSION:
+        raise ProtocolError("version", f"protocol version {version!r}; this igrl speaks {PROTOCOL_VERSION}")
     kind = TYPES.get(data.get("type")) if isinstance(data.get("type"), str) else None
     if kind is None or (accepted and kind not in accepted):
         wanted = ", ".join(t.TYPE for t in accepted) if accepted else "a known type"

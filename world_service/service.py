@@ -39,12 +39,14 @@ from protocol.session import RELIABLE, open_session
 
 from .engine import CubeWorld
 from .lockstep import Lockstep
-from .maps import MapError, parse_map, render_map
-from .rules import Rules, alternating_colours, fits
+from . import control
+from .maps import render_map
+from .rules import Rules, alternating_colours
 
 log = logging.getLogger("igrl.world")
-READY_TIMEOUT = 10.0  # seconds a welcomed agent has to declare its liveliness token
+READY_TIMEOUT = 1.5  # seconds a welcomed agent has to declare its liveliness token
 MAX_AGENTS = 4096
+MAX_PENDING = 64  # welcomed agents not yet attached
 WAIT, ACK = "wait", "ack"  # what an awaited answer is: an action, or the ack of a reward-only tick
 
 
@@ -143,8 +145,8 @@ class WorldService:
         log.info("world %s listening (%d worlds, first world seed %d)", self.config.run, self.batch,
                  int(self.world_seeds[0]))
         while not self.stopping.is_set():
-            if self.config.free_run and self._attached() and not self._deferred:
-                self._play_try(self.config.free_run, None)
+            if self.config.free_run and self.attached() and not self._deferred:
+                self.play_try(self.config.free_run, None)
                 continue
             if self._deferred:
                 self._handle(self._deferred.pop(0))
@@ -181,7 +183,7 @@ class WorldService:
             log.warning("the orchestrator is gone: shutting down")
             self.stopping.set()
 
-    def _attached(self) -> list[Agent]:
+    def attached(self) -> list[Agent]:
         return self._roster
 
     # ------------------------------------------------------------ joining and leaving
@@ -200,9 +202,12 @@ class WorldService:
             return
         present = len(self.agents)
         free = self.engine.width * self.engine.height - self.engine.n_cubes - present
-        if self.stopping.is_set() or present >= MAX_AGENTS or free < 1:
-            _reply(query, self.keys.join, m.Refused("the world is full" if free < 1 or present >= MAX_AGENTS
-                                                    else "the world is shutting down"))
+        refusal = ("the world is shutting down" if self.stopping.is_set() else
+                   "the world is full" if free < 1 or present >= MAX_AGENTS else
+                   f"{MAX_PENDING} agents are joining already; try again in a moment"
+                   if present - len(self._roster) >= MAX_PENDING else None)
+        if refusal is not None:
+            _reply(query, self.keys.join, m.Refused(refusal))
             return
         agent = Agent(self._next_id(), request.colour, secrets.token_hex(8), request.learner, request.label,
                       time.monotonic())
@@ -224,7 +229,7 @@ class WorldService:
             if not self._playing:
                 self._boundary()
         else:
-            self._remove(agent, "left", "its worker is gone")
+            self.remove(agent, "left", "its worker is gone")
 
     def _attach_ready(self) -> None:
         """Attach welcomed agents whose worker is ready, in id order (ids are engine slots)."""
@@ -252,7 +257,7 @@ class WorldService:
                 del self.agents[agent.id]
                 log.warning("agent %d never got ready; its id is given up", agent.id)
 
-    def _remove(self, agent: Agent, kind: str, reason: str) -> None:
+    def remove(self, agent: Agent, kind: str, reason: str) -> None:
         """The agent is out: its cell is freed now, or at the next tick boundary while a tick is played."""
         if agent.id not in self.agents:
             return
@@ -280,7 +285,7 @@ class WorldService:
     def _stop_everyone(self, reason: str) -> None:
         self._stopped = [a.id for a in self.agents.values() if a.attached]
         for agent in list(self.agents.values()):
-            self._remove(agent, "detached", reason)
+            self.remove(agent, "detached", reason)
 
     def _await_departures(self, timeout: float = 3.0) -> None:
         """After `stop`, give the agents a moment to go (their tokens vanish) before the world's
@@ -308,7 +313,7 @@ class WorldService:
             if not secrets.compare_digest(message.token, agent.token):
                 raise m.ProtocolError("token", f"wrong token for agent {message.agent}")
             if isinstance(message, m.Leave):
-                self._remove(agent, "left", "it asked to leave")
+                self.remove(agent, "left", "it asked to leave")
                 return
             expected = None if answers is None else answers.get(message.agent)
             if message.tick != tick or expected not in (WAIT, ACK):
@@ -341,7 +346,7 @@ class WorldService:
 
     # ------------------------------------------------------------ playing
 
-    def _play_try(self, ticks: int, start, place: bool = True) -> np.ndarray:
+    def play_try(self, ticks: int, start, place: bool = True) -> np.ndarray:
         """A try of `ticks` ticks from a map (None: random placement), or, without `place`, more
         ticks of the current one; fusions per tick and world."""
         self._boundary()
@@ -406,12 +411,12 @@ class WorldService:
         agent.misses += 1
         self.missed += 1
         if agent.misses >= self.config.max_misses:
-            self._remove(agent, "detached", f"missed {agent.misses} deadlines in a row")
+            self.remove(agent, "detached", f"missed {agent.misses} deadlines in a row")
 
-    def _flush(self) -> int:
+    def flush(self) -> int:
         """Send every attached agent the reward of its last action, and wait for the acks."""
         answers = {}
-        for agent in self._attached():
+        for agent in self.attached():
             agent.publisher.put(m.encode(m.tick_for(self.engine.tick, None, self.core.owed(agent.id), False)))
             answers[agent.id] = ACK
         self._playing = True
@@ -429,7 +434,7 @@ class WorldService:
         rate = self._ticks_since / (now - self._metrics_at)
         window = self._window[-1000:]
         efficiency = 1000.0 * sum(window) / len(window) / self.batch if window else None
-        self._metrics.put(m.encode(m.Metrics(self.engine.tick, self.fusions, rate, len(self._attached()),
+        self._metrics.put(m.encode(m.Metrics(self.engine.tick, self.fusions, rate, len(self.attached()),
                                              dict(self.rejections), self.missed, efficiency)))
         self._window = window
         self._ticks_since = 0
@@ -443,64 +448,11 @@ class WorldService:
     def _control(self, query) -> None:
         try:
             request = m.decode(_payload(query), m.Control)
-            result = getattr(self, f"_op_{request.op}")(request.args)
+            result = control.OPS[request.op](self, request.args)
             _reply(query, self.keys.control, m.Done(request.op, result))
         except m.ProtocolError as error:
             self._reject(error, "control")
             _reply(query, self.keys.control, m.Failed(str(error)))
-        except (ValueError, KeyError, TypeError, MapError) as error:
-            _reply(query, self.keys.control, m.Failed(f"{type(error).__name__}: {error}"))
-
-    def _op_configure(self, args: dict) -> dict:
-        width, height, cubes = int(args["width"]), int(args["height"]), [int(c) for c in args["cubes"]]
-        if any(c not in (0, 1) for c in cubes):
-            raise ValueError("cube colours are 0 (yellow) or 1 (blue)")
-        if not fits(width, height, len(self._attached()), len(cubes)):
-            raise ValueError(f"{len(self._attached())} agents and {len(cubes)} cubes do not fit {width}x{height}")
-        self.core.resize(width, height, cubes, None if args.get("tick") is None else int(args["tick"]))
-        return {"tick": self.engine.tick}
-
-    def _op_try(self, args: dict) -> dict:
-        ticks = int(args["ticks"])
-        longest = min(10_000_000, m.MAX_TABLE_BYTES // 4 // self.batch)  # the reply carries B x ticks counts
-        if not 1 <= ticks <= longest:
-            raise ValueError(f"a try of {self.batch} worlds lasts 1..{longest} ticks, got {ticks}")
-        start = parse_map(args["map"], "control try map") if args.get("map") is not None else None
-        place = args.get("place", True)
-        if type(place) is not bool:
-            raise ValueError(f"'place' is true (a try begins) or false (the current try goes on), got {place!r}")
-        missed = self.missed
-        fusions = self._play_try(ticks, start, place)
-        return {"fusions": fusions.astype("<u4").tobytes(), "ticks": len(fusions), "tick": self.engine.tick,
-                "missed": self.missed - missed}
-
-    def _op_flush(self, args: dict) -> dict:
-        return {"acked": self._flush(), "tick": self.engine.tick}
-
-    def _op_status(self, args: dict) -> dict:
-        return {
-            "tick": self.engine.tick, "batch": self.batch, "world_seeds": [int(s) for s in self.world_seeds],
-            "width": self.engine.width,
-            "height": self.engine.height, "fusions": self.fusions, "missed": self.missed,
-            "rejections": dict(self.rejections),
-            "agents": [{"agent": a.id, "colour": a.colour, "learner": a.learner, "label": a.label,
-                        "attached": a.attached} for a in sorted(self.agents.values(), key=lambda a: a.id)],
-        }
-
-    def _op_remove(self, args: dict) -> dict:
-        agent = self.agents.get(int(args["agent"]))
-        if agent is None:
-            raise ValueError(f"no agent {args['agent']} in the world")
-        self._remove(agent, "detached", str(args.get("reason", "removed by the orchestrator")))
-        return {}
-
-    def _op_view(self, args: dict) -> dict:
-        self.view = bool(args.get("on", True))
-        return {"on": self.view}
-
-    def _op_shutdown(self, args: dict) -> dict:
-        self.stopping.set()
-        return {"tick": self.engine.tick}
 
 
 def _payload(query) -> bytes:

@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from agent_worker import params
+from protocol import messages as m
 from tests.runtime.conftest import Watcher, start_world
 
 
@@ -90,3 +92,39 @@ def test_igrl_attach_into_a_batched_run_plays_every_world_with_the_sources_table
     final = params.load(out)
     assert final.theta.shape[:2] == (4, 3) and sorted(final.colours.tolist()) == [0, 1, 1]
     assert not np.array_equal(extra.theta[0], extra.theta[1])  # one table per world, each learning on its own
+
+
+@pytest.mark.parametrize("op, args", [
+    ("configure", {"width": True, "height": 5, "cubes": [0, 1]}), ("configure", {"width": 2, "height": 5, "cubes": []}),
+    ("configure", {"width": 5, "height": 5, "cubes": [2]}), ("configure", {"width": 5, "height": 5, "cubes": [],
+                                                                           "tick": -5}),
+    ("configure", {"width": 3, "height": 3, "cubes": [0, 1, 0, 1]}), ("try", {"ticks": True}), ("try", {"ticks": 0}),
+    ("try", {"ticks": 5, "map": "Yb\n"}), ("try", {"ticks": 5, "place": 1}), ("view", {"on": 1}),
+    ("remove", {"agent": "0"}),
+])
+def test_control_arguments_are_checked_strictly_and_counted(procs, session, endpoint, op, args):
+    run = "strict"
+    start_world(procs, run, endpoint)
+    watcher = Watcher(session, run)
+    watcher.wait_world()
+    for reply in session.get(watcher.keys.control, payload=m.encode(m.Control(op, args)), timeout=10):
+        answer = m.decode(reply.ok.payload.to_bytes(), m.Done, m.Failed)
+    assert isinstance(answer, m.Failed) and answer.reason.startswith("field"), answer
+    status = watcher.control("status")
+    assert status["rejections"] == {"field": 1} and status["tick"] == 0
+
+
+def test_a_join_never_made_ready_gives_its_cell_back_within_two_seconds(procs, session, endpoint):
+    run = "pending"
+    start_world(procs, run, endpoint, "--width", "3", "--height", "3", "--cubes", "0")
+    watcher = Watcher(session, run)
+    watcher.wait_world()
+
+    def join():
+        reply = next(iter(session.get(watcher.keys.join, payload=m.encode(m.JoinRequest(0, "x")), timeout=5)))
+        return m.decode(reply.ok.payload.to_bytes(), m.Welcome, m.Refused)
+
+    assert all(isinstance(join(), m.Welcome) for _ in range(9))  # nine cells, nine welcomes never made ready
+    assert isinstance(join(), m.Refused)
+    time.sleep(2.0)
+    assert isinstance(join(), m.Welcome)  # the cells came back
