@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from pathlib import Path
 
-from protocol.arguments import endpoint, float_in, int_in, run_id
+from protocol.arguments import endpoint, float_in, int_in, json_object, run_id
 from protocol.messages import COLOURS
 from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT
 
@@ -26,16 +25,6 @@ def colour(text: str) -> int:
     raise argparse.ArgumentTypeError(f"a colour is yellow or blue, got {text!r}")
 
 
-def json_table(text: str) -> dict:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"not JSON: {error}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object like '{{\"alpha\": 0.3}}', got {text!r}")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser, with_run: bool = True) -> None:
     if with_run:
         parser.add_argument("--run", type=run_id, default="main", help="run id to join (default %(default)s)")
@@ -43,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser, with_run: bool = True) -> Non
     parser.add_argument("--learner", default="olpomdp",
                         help="learner name: olpomdp, qlearning, frozen, random, or one registered under the "
                              "entry point group igrl.learners (default %(default)s)")
-    parser.add_argument("--learner-config", type=json_table, default={}, metavar="JSON",
+    parser.add_argument("--learner-config", type=json_object, default={}, metavar="JSON",
                         help="the learner's options as a JSON object, e.g. '{\"alpha\": 0.3, \"beta\": 0.8}'")
     parser.add_argument("--params", help="start from a table in this params file")
     parser.add_argument("--params-agent", type=int_in(0),
@@ -51,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser, with_run: bool = True) -> Non
     parser.add_argument("--params-replica", type=int_in(0),
                         help="which replica of --params, in every world (default: world b takes replica b mod the "
                              "file's replicas)")
-    parser.add_argument("--lineage", type=json_table, default={}, metavar="JSON",
+    parser.add_argument("--lineage", type=json_object, default={}, metavar="JSON",
                         help="where the starting table came from, kept in the checkpoint's metadata")
     parser.add_argument("--checkpoint", metavar="PATH",
                         help="params file to save to; {agent} is replaced by the agent id (default: none)")

@@ -28,12 +28,11 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
-from bench_engine import TRY_TICKS, runtime_for  # noqa: E402
+from bench_engine import TRY_TICKS, learned_tables, runtime_for  # noqa: E402
 from bench_lockstep import memory_mb  # noqa: E402
 
-from agent_worker.params import PolicyTables, load  # noqa: E402
-from orchestrator.curriculum import load_curriculum  # noqa: E402
-from orchestrator.training import DEFAULT_LEARNER, RunConfig, train_in_process  # noqa: E402
+from agent_worker.params import PolicyTables  # noqa: E402
+from orchestrator.training import DEFAULT_LEARNER  # noqa: E402
 from orchestrator.zenoh_runtime import ZenohRuntime  # noqa: E402
 from protocol.session import free_loopback_endpoint  # noqa: E402
 from world_service.rules import Rules, alternating_colours  # noqa: E402
@@ -91,11 +90,7 @@ def main() -> None:
     parser.add_argument("--params", help="2a2c tables to start from (default: train them first)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    if args.params:
-        tables = load(args.params)
-    else:
-        print("training 2a2c tables through the paper curriculum (16 worlds)...", file=sys.stderr)
-        tables = train_in_process(RunConfig(load_curriculum("paper"), seed=12345, batch=16)).tables
+    tables = learned_tables(args.params)
     if not args.json:
         print(f"{'N':>3}{'B':>6}{'in-process /s':>16}{'processes /s':>15}{'ratio':>7}{'worker RSS':>12}{'peak':>9}")
     rows = []

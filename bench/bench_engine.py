@@ -66,6 +66,14 @@ TRY_TICKS = 100
 SEED = 1
 
 
+def learned_tables(path: str | None) -> PolicyTables:
+    """2a2c tables: read from `path`, or learned through the paper curriculum (16 worlds)."""
+    if path:
+        return load(path)
+    print("training 2a2c tables through the paper curriculum (16 worlds)...", file=sys.stderr)
+    return train_in_process(RunConfig(load_curriculum("paper"), seed=12345, batch=16)).tables
+
+
 def runtime_for(setting, tables: PolicyTables, first: int = 0) -> InProcessRuntime:
     """The in-process runtime of `batch` worlds, every agent an OLPOMDP learner from the tables."""
     width, height, agents, cubes, batch = setting
@@ -219,11 +227,7 @@ def main() -> None:
     parser.add_argument("--params", help="2a2c tables to start from (default: train them first)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    if args.params:
-        tables = load(args.params)
-    else:
-        print("training 2a2c tables through the paper curriculum (16 worlds)...", file=sys.stderr)
-        tables = train_in_process(RunConfig(load_curriculum("paper"), seed=12345, batch=16)).tables
+    tables = learned_tables(args.params)
     result = {"service": measure_service(tables, args), "throughput": measure_throughput(tables, args)}
     if args.json:
         print(json.dumps(result, indent=2))

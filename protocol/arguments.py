@@ -5,6 +5,7 @@ which argparse prints on one line before exiting with status 2."""
 from __future__ import annotations
 
 import argparse
+import json
 import math
 
 
@@ -56,3 +57,14 @@ def endpoint(text: str) -> str:
         return check_endpoint(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def json_object(text: str) -> dict:
+    """A JSON object, as '{"alpha": 0.3}'."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"not JSON: {error}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object like '{{\"alpha\": 0.3}}', got {text!r}")
+    return value

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 
-from protocol.arguments import endpoint, float_in, int_in, run_id
+from protocol.arguments import endpoint, float_in, int_in, json_object, run_id
 from protocol.messages import MAX_BATCH
 from protocol.session import DEFAULT_ENDPOINT
 
@@ -32,13 +31,7 @@ def rules_from(args: argparse.Namespace) -> Rules:
 def rules_json(text: str) -> Rules:
     """`--rules '{"fusion_reward": 2.0}'`: the rules as data, as a welcome carries them."""
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"not JSON: {error}") from None
-    if not isinstance(data, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object of rules, got {text!r}")
-    try:
-        return Rules.from_dict(data)
+        return Rules.from_dict(json_object(text))
     except (TypeError, ValueError) as error:
         raise argparse.ArgumentTypeError(str(error)) from None
 

@@ -18,19 +18,22 @@ from protocol.keys import Keys
 from protocol.session import ANY_LOOPBACK_PORT, free_loopback_endpoint, open_session
 
 
-def children() -> list[int]:
-    """Pids of this process's live children (zombies excluded)."""
+def children(parent: int | None = None, module: str | None = None) -> list[int]:
+    """Pids of the live children (zombies excluded) of `parent` (default: this process), those
+    running `python -m module` only when a module is given."""
+    parent = os.getpid() if parent is None else parent
     found = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
         try:
             fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            command = (entry / "cmdline").read_bytes().split(b"\0") if module else []
         except OSError:
             continue
-        if int(fields[1]) == os.getpid() and fields[0] != "Z":
+        if int(fields[1]) == parent and fields[0] != "Z" and (module is None or module.encode() in command):
             found.append(int(entry.name))
-    return found
+    return sorted(found)
 
 
 @pytest.fixture(autouse=True)

@@ -18,6 +18,7 @@ import numpy as np
 from agent_worker import params
 from orchestrator.journal import Journal
 from protocol.session import free_loopback_endpoint
+from tests.runtime.conftest import children
 
 IGRL = str(Path(sys.executable).with_name("igrl"))
 GROWING = ("[[experiment]]\nticks=6\ntries=100\nmap='''\n......\n.YybB.\n......\n'''\n"
@@ -35,22 +36,6 @@ def oracle(tmp_path: Path, options: list[str]) -> np.ndarray:
     out = tmp_path / "train.npz"
     subprocess.run([IGRL, "train", *options, "--out", str(out), "--quiet"], check=True)
     return params.load(out).theta
-
-
-def children(pid: int, module: str) -> list[int]:
-    """Live children of `pid` running `python -m module`."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            command = (entry / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if int(fields[1]) == pid and fields[0] != "Z" and module.encode() in command:
-            found.append(int(entry.name))
-    return sorted(found)
 
 
 def wait_for(condition, timeout: float = 60.0, process=None) -> None:
