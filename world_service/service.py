@@ -37,6 +37,7 @@ from protocol.keys import Keys
 from protocol.seeds import world_seeds
 from protocol.session import RELIABLE, open_session
 
+from .admission import Agent, Admission
 from .engine import CubeWorld
 from .lockstep import Lockstep
 from . import control
@@ -44,9 +45,6 @@ from .maps import render_map
 from .rules import Rules, alternating_colours
 
 log = logging.getLogger("igrl.world")
-READY_TIMEOUT = 1.5  # seconds a welcomed agent has to declare its liveliness token
-MAX_AGENTS = 4096
-MAX_PENDING = 64  # welcomed agents not yet attached
 WAIT, ACK = "wait", "ack"  # what an awaited answer is: an action, or the ack of a reward-only tick
 
 
@@ -79,20 +77,6 @@ class WorldConfig:
     metrics_every: float = 1.0
 
 
-@dataclass
-class Agent:
-    id: int
-    colour: int
-    token: str
-    learner: str
-    label: str
-    welcomed: float
-    attached: bool = False
-    ready: bool = False
-    misses: int = 0
-    publisher: object = None
-
-
 class WorldService:
     def __init__(self, config: WorldConfig, session) -> None:
         self.config, self.session = config, session
@@ -102,9 +86,7 @@ class WorldService:
                                        alternating_colours(config.cubes), config.rules))
         self.batch = config.batch
         self._answers = (m.Action, m.Leave) if self.batch == 1 else (m.Actions, m.Leave)
-        self.agents: dict[int, Agent] = {}
-        self._roster: list[Agent] = []  # the attached agents, by id
-        self._action_keys: dict[str, int] = {}  # their action keys, parsed once
+        self.admission = Admission(self.keys, self.batch)
         self.rejections: Counter = Counter()
         self.fusions = 0
         self.missed = 0
@@ -137,6 +119,10 @@ class WorldService:
     @property
     def engine(self) -> CubeWorld:
         return self.core.world
+
+    @property
+    def agents(self) -> dict[int, Agent]:
+        return self.admission.agents
 
     # ------------------------------------------------------------ the main loop
 
@@ -184,7 +170,7 @@ class WorldService:
             self.stopping.set()
 
     def attached(self) -> list[Agent]:
-        return self._roster
+        return self.admission.roster
 
     # ------------------------------------------------------------ joining and leaving
 
@@ -195,30 +181,16 @@ class WorldService:
             self._reject(error, "join")
             _reply(query, self.keys.join, m.Failed(str(error)))
             return
-        if request.batch not in (self.batch, m.ANY_BATCH):
-            _reply(query, self.keys.join, m.Refused(
-                f"this world plays {self.batch} worlds at once and an agent plays its part in all of them: join "
-                f"with batch = {self.batch} (this join has {request.batch}; docs/protocol.md, section 5)"))
-            return
-        present = len(self.agents)
-        free = self.engine.width * self.engine.height - self.engine.n_cubes - present
-        refusal = ("the world is shutting down" if self.stopping.is_set() else
-                   "the world is full" if free < 1 or present >= MAX_AGENTS else
-                   f"{MAX_PENDING} agents are joining already; try again in a moment"
-                   if present - len(self._roster) >= MAX_PENDING else None)
+        free = self.engine.width * self.engine.height - self.engine.n_cubes
+        refusal = self.admission.refusal(request, free, self.stopping.is_set())
         if refusal is not None:
             _reply(query, self.keys.join, m.Refused(refusal))
             return
-        agent = Agent(self._next_id(), request.colour, secrets.token_hex(8), request.learner, request.label,
-                      time.monotonic())
-        self.agents[agent.id] = agent
+        agent = self.admission.welcome(request, self.engine.n_agents, time.monotonic())
         log.info("agent %d (%s, %s, %r) welcomed", agent.id, m.COLOURS[agent.colour], agent.learner, agent.label)
         _reply(query, self.keys.join, m.Welcome(agent.id, agent.colour, agent.token, self.config.run,
                                                 [int(s) for s in self.world_seeds], self.engine.tick,
                                                 self.config.rules.as_dict()))
-
-    def _next_id(self) -> int:
-        return max(self.engine.n_agents, max(self.agents, default=-1) + 1)
 
     def _alive(self, sample) -> None:
         agent = self.agents.get(self.keys.agent_of(sample.key_expr))
@@ -233,29 +205,19 @@ class WorldService:
 
     def _attach_ready(self) -> None:
         """Attach welcomed agents whose worker is ready, in id order (ids are engine slots)."""
-        for agent in sorted(self.agents.values(), key=lambda a: a.id):
-            if agent.attached:
-                continue
-            if not agent.ready or agent.id != self.engine.n_agents:
-                return
+        while (agent := self.admission.next_to_attach(self.engine.n_agents)) is not None:
             self.core.add_agent(agent.colour)  # its first tick begins a try
-            agent.attached, agent.misses = True, 0
-            self._roster.append(agent)
-            self._action_keys[self.keys.action(agent.id)] = agent.id
+            self.admission.attach(agent)
             agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
             self._event("attached", agent)
 
     def _expire_pending(self) -> None:
         """A welcomed agent that never got ready gives up its id (the slot is used and freed)."""
-        now = time.monotonic()
-        for agent in sorted(self.agents.values(), key=lambda a: a.id):
-            if agent.attached or agent.ready or now - agent.welcomed < READY_TIMEOUT:
-                continue
-            if agent.id == self.engine.n_agents:
-                self.core.add_agent(agent.colour)
-                self.core.remove_agent(agent.id)
-                del self.agents[agent.id]
-                log.warning("agent %d never got ready; its id is given up", agent.id)
+        while (agent := self.admission.next_expired(self.engine.n_agents, time.monotonic())) is not None:
+            self.core.add_agent(agent.colour)
+            self.core.remove_agent(agent.id)
+            self.admission.forget(agent)
+            log.warning("agent %d never got ready; its id is given up", agent.id)
 
     def remove(self, agent: Agent, kind: str, reason: str) -> None:
         """The agent is out: its cell is freed now, or at the next tick boundary while a tick is played."""
@@ -268,10 +230,8 @@ class WorldService:
         self._drop(agent, kind, reason)
 
     def _drop(self, agent: Agent, kind: str, reason: str) -> None:
-        del self.agents[agent.id]
+        self.admission.forget(agent)
         if agent.attached:
-            self._roster.remove(agent)
-            self._action_keys.pop(self.keys.action(agent.id), None)
             self.core.remove_agent(agent.id)
             if kind != "left" and agent.publisher is not None:
                 agent.publisher.put(m.encode(m.Stop(reason)))
@@ -307,7 +267,7 @@ class WorldService:
             message = m.decode(_sample_payload(sample), *self._answers)
             agent = self.agents.get(message.agent)
             key = str(sample.key_expr)
-            if (self._action_keys.get(key) if key in self._action_keys else self.keys.agent_of(key)) != message.agent \
+            if self.admission.sender_of(key) != message.agent \
                     or agent is None or not agent.attached:
                 raise m.ProtocolError("agent", f"agent {message.agent} on key {sample.key_expr} is not attached there")
             if not secrets.compare_digest(message.token, agent.token):
@@ -371,13 +331,14 @@ class WorldService:
                 if agent_id in self.agents:
                     self._drop(self.agents[agent_id], kind, reason)
             self._leaving.clear()
-        if len(self._roster) != len(self.agents):  # welcomed agents not attached yet
+        if self.admission.pending:  # welcomed agents not attached yet
             self._expire_pending()
             self._attach_ready()
 
     def _tick(self) -> np.ndarray:
         self._boundary()
-        agents = [a for a in self._roster if a.id not in self._leaving] if self._leaving else self._roster
+        roster = self.admission.roster
+        agents = [a for a in roster if a.id not in self._leaving] if self._leaving else roster
         core = self.core
         tick = core.tick
         raw = core.perceive()

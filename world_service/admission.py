@@ -1,0 +1,93 @@
+"""Who is in the world service's worlds: agents welcomed (an id and a token each), made ready
+by their worker (its liveliness token), attached in id order (ids are the engine's slots,
+so an agent attaches only once every lower id has), and out.  Pure bookkeeping, no I/O: the
+world service does the messaging around it (`world_service.service`)."""
+
+from __future__ import annotations
+
+import secrets
+from dataclasses import dataclass
+
+from protocol import messages as m
+from protocol.keys import Keys
+
+READY_TIMEOUT = 1.5  # seconds a welcomed agent has to declare its liveliness token
+MAX_AGENTS = 4096
+MAX_PENDING = 64  # welcomed agents not yet attached
+
+
+@dataclass
+class Agent:
+    id: int
+    colour: int
+    token: str
+    learner: str
+    label: str
+    welcomed: float
+    attached: bool = False
+    ready: bool = False
+    misses: int = 0
+    publisher: object = None
+
+
+class Admission:
+    def __init__(self, keys: Keys, batch: int) -> None:
+        self.keys, self.batch = keys, batch
+        self.agents: dict[int, Agent] = {}
+        self.roster: list[Agent] = []  # the attached agents, by id
+        self._action_keys: dict[str, int] = {}  # their action keys, parsed once
+
+    @property
+    def pending(self) -> bool:
+        """Some welcomed agents are not attached yet."""
+        return len(self.roster) != len(self.agents)
+
+    def refusal(self, request: m.JoinRequest, free_cells: int, stopping: bool) -> str | None:
+        """Why a join cannot be welcomed, or None."""
+        if request.batch not in (self.batch, m.ANY_BATCH):
+            return (f"this world plays {self.batch} worlds at once and an agent plays its part in all of them: join "
+                    f"with batch = {self.batch} (this join has {request.batch}; docs/protocol.md, section 5)")
+        if stopping:
+            return "the world is shutting down"
+        if free_cells < len(self.agents) + 1 or len(self.agents) >= MAX_AGENTS:
+            return "the world is full"
+        if len(self.agents) - len(self.roster) >= MAX_PENDING:
+            return f"{MAX_PENDING} agents are joining already; try again in a moment"
+        return None
+
+    def welcome(self, request: m.JoinRequest, slots: int, now: float) -> Agent:
+        """A new agent with the next id (past the engine's `slots` and every welcomed one)."""
+        agent_id = max(slots, max(self.agents, default=-1) + 1)
+        agent = Agent(agent_id, request.colour, secrets.token_hex(8), request.learner, request.label, now)
+        self.agents[agent.id] = agent
+        return agent
+
+    def _first_waiting(self, slots: int) -> Agent | None:
+        """The welcomed agent of lowest id not attached, if its id is the engine's next slot."""
+        waiting = [a for a in self.agents.values() if not a.attached]
+        first = min(waiting, key=lambda a: a.id, default=None)
+        return first if first is not None and first.id == slots else None
+
+    def next_to_attach(self, slots: int) -> Agent | None:
+        agent = self._first_waiting(slots)
+        return agent if agent is not None and agent.ready else None
+
+    def next_expired(self, slots: int, now: float) -> Agent | None:
+        agent = self._first_waiting(slots)
+        return agent if agent is not None and not agent.ready and now - agent.welcomed >= READY_TIMEOUT else None
+
+    def attach(self, agent: Agent) -> None:
+        agent.attached, agent.misses = True, 0
+        self.roster.append(agent)
+        self._action_keys[self.keys.action(agent.id)] = agent.id
+
+    def forget(self, agent: Agent) -> None:
+        """The agent is out."""
+        del self.agents[agent.id]
+        if agent.attached:
+            self.roster.remove(agent)
+            self._action_keys.pop(self.keys.action(agent.id), None)
+
+    def sender_of(self, key: str) -> int | None:
+        """The agent id an action key belongs to (None when the key names no agent)."""
+        return self._action_keys.get(key) if key in self._action_keys else self.keys.agent_of(key)
