@@ -103,6 +103,8 @@ def ask(session, key: str, payload: bytes, timeout: float, alive=None):
                 return reply.ok.payload.to_bytes()
         if time.monotonic() - sent >= 0.9 * left:
             return None
+        if alive is not None:  # no queryable answered: the process behind it may be gone
+            alive()
         time.sleep(0.05)
 
 

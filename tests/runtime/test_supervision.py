@@ -57,6 +57,12 @@ class Run:
 
     def kill(self, module: str, which: int = 0) -> None:
         os.kill(children(self.process.pid, module)[which], signal.SIGKILL)
+        self.killed_at = time.time()
+
+    def noticed_within(self, journal: Path) -> float:
+        """Seconds from the kill to the orchestrator's noticing it (the journal's `died`)."""
+        died = [e for e in Journal(journal).read() if e["event"] == "died"]
+        return died[0]["time"] - self.killed_at
 
     def finish(self, timeout: float = 180.0) -> tuple[int, str]:
         try:
@@ -86,6 +92,7 @@ def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tm
     died = [e for e in journal if e["event"] == "died"]
     assert len(died) == 1 and died[0]["process"] == "agent-killed-1" and died[0]["rewound_to"] > 0
     assert [e["event"] for e in journal].count("start") == 2
+    assert run.noticed_within(tmp_path / "run.npz.run" / "journal.jsonl") < 2.5
 
 
 def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):
@@ -98,6 +105,7 @@ def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(t
         status, err = run.finish()
     assert status == 0, err
     assert "world was killed by signal 9" in err and "Traceback" not in err
+    assert run.noticed_within(tmp_path / "run.npz.run" / "journal.jsonl") < 2.5
     assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
 
 
