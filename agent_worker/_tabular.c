@@ -50,6 +50,7 @@ typedef struct {
     Py_ssize_t n_dirty;
     Py_buffer views[N_VIEWS];
     int bound[N_VIEWS];
+    int ready; /* initialised: the methods may run */
 } Tabular;
 
 static void tabular_release(Tabular *t)
@@ -91,6 +92,7 @@ static int tabular_init(Tabular *t, PyObject *args, PyObject *kwds)
                                      &obj[V_PI], &obj[V_LAST_GRAD]))
         return -1;
     tabular_release(t);
+    t->ready = 0;
     if (mode < FROZEN || mode > UNIFORM || N < 0 || n_obs < 1 || n_act < 2 || n_act > MAX_ACTIONS) {
         PyErr_SetString(PyExc_ValueError, "a tabular learner needs a mode, N >= 0, n_obs >= 1, 2..16 actions");
         return -1;
@@ -130,6 +132,7 @@ static int tabular_init(Tabular *t, PyObject *args, PyObject *kwds)
     for (Py_ssize_t r = 0; r < state_rows; r++)
         if (written[r])
             dirty[t->n_dirty++] = r;
+    t->ready = 1;
     return 0;
 }
 
@@ -176,7 +179,8 @@ PyDoc_STRVAR(act_doc, "act(observations, tick)\n--\n\n"
 static PyObject *tabular_act(Tabular *t, PyObject *const *args, Py_ssize_t nargs)
 {
     int64_t tick;
-    if (igrl_nargs(nargs, 2, "act(observations, tick)") < 0 || igrl_int64(args[1], &tick) < 0)
+    if (igrl_ready(t->ready) < 0 || igrl_nargs(nargs, 2, "act(observations, tick)") < 0
+        || igrl_int64(args[1], &tick) < 0)
         return NULL;
     Py_buffer vo;
     if (igrl_get_view(args[0], &vo, "observations", 'i', 8, t->N, 0) < 0)
@@ -203,7 +207,8 @@ PyDoc_STRVAR(act_raw_doc, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)
 static PyObject *tabular_act_raw(Tabular *t, PyObject *const *args, Py_ssize_t nargs)
 {
     int64_t tick;
-    if (igrl_nargs(nargs, 5, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)") < 0
+    if (igrl_ready(t->ready) < 0
+        || igrl_nargs(nargs, 5, "act_raw(raw, tick, reduced_of_raw, turns_of_raw, out)") < 0
         || igrl_int64(args[1], &tick) < 0)
         return NULL;
     Py_ssize_t n_raw = PyObject_Length(args[2]);
@@ -316,6 +321,8 @@ PyDoc_STRVAR(observe_doc, "observe(rewards)\n--\n\n"
 
 static PyObject *tabular_observe(Tabular *t, PyObject *arg)
 {
+    if (igrl_ready(t->ready) < 0)
+        return NULL;
     if (t->mode != OLPOMDP)
         Py_RETURN_NONE;
     Py_buffer vr;
@@ -360,7 +367,7 @@ PyDoc_STRVAR(begin_try_doc, "begin_try(tick)\n--\n\n"
 static PyObject *tabular_begin_try(Tabular *t, PyObject *arg)
 {
     int64_t tick;
-    if (igrl_int64(arg, &tick) < 0)
+    if (igrl_ready(t->ready) < 0 || igrl_int64(arg, &tick) < 0)
         return NULL;
     if (t->mode != OLPOMDP)
         Py_RETURN_NONE;

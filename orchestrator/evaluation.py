@@ -3,7 +3,7 @@
 Series r plays from a new random placement in world r of the run seed; its agents copy
 learned replica r mod R (R replicas in the tables), by colour.  Series that share a replica
 are not independent, so the interval is taken over the replicas' means when 1 < R < series;
-with one replica (a multi-process run's single world), over the series: the uncertainty of
+with one replica (a run of one world), over the series: the uncertainty of
 that one policy's efficiency, not of the learning that made it.
 """
 

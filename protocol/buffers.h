@@ -54,6 +54,16 @@ static inline int igrl_nargs(Py_ssize_t nargs, Py_ssize_t expected, const char *
     return -1;
 }
 
+/* A kernel's methods run only once its initialisation succeeded: 0, or -1 with a RuntimeError
+   (a failed re-initialisation has released what the methods would read). */
+static inline int igrl_ready(int ready)
+{
+    if (ready)
+        return 0;
+    PyErr_SetString(PyExc_RuntimeError, "this kernel is not set up: its initialisation failed or never ran");
+    return -1;
+}
+
 /* A Python integer as int64: 0, or -1 with an error set. */
 static inline int igrl_int64(PyObject *obj, int64_t *value)
 {

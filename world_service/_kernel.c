@@ -219,6 +219,7 @@ typedef struct {
     PyObject_HEAD
     Py_buffer views[N_VIEWS];
     int n_views; /* how many of views[] are held */
+    int ready;   /* initialised: the methods may run */
     Py_ssize_t B, A, C, W, H, pw, n_cells, n_inner;
     int32_t *grid;
     int64_t *agent_cell, *cube_cell, *left_tick, *left_rank;
@@ -298,6 +299,7 @@ static int kernel_init(Kernel *k, PyObject *args, PyObject *kwds)
                                      &needs_both, &reward, &delay))
         return -1;
     kernel_release(k);
+    k->ready = 0;
     if (W < 3 || H < 3) {
         PyErr_Format(PyExc_ValueError, "the grid is %zdx%zd; it must be at least 3x3", W, H);
         return -1;
@@ -400,6 +402,7 @@ static int kernel_init(Kernel *k, PyObject *args, PyObject *kwds)
         for (int s = 0; s < IGRL_N_STREAMS; s++)
             k->prefix[b * IGRL_N_STREAMS + s] = igrl_extend(h, (uint64_t)s);
     }
+    k->ready = 1;
     return 0;
 }
 
@@ -626,7 +629,8 @@ PyDoc_STRVAR(step_doc, "step(tick, actions, rewards, fusions)\n--\n\n"
 static PyObject *kernel_step(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
 {
     int64_t tick;
-    if (igrl_nargs(nargs, 4, "step(tick, actions, rewards, fusions)") < 0 || igrl_int64(args[0], &tick) < 0)
+    if (igrl_ready(k->ready) < 0 || igrl_nargs(nargs, 4, "step(tick, actions, rewards, fusions)") < 0
+        || igrl_int64(args[0], &tick) < 0)
         return NULL;
     const Py_ssize_t B = k->B, A = k->A;
     Py_buffer va, vr, vf;
@@ -684,7 +688,7 @@ PyDoc_STRVAR(place_doc, "place(tick)\n--\n\n"
 static PyObject *kernel_place(Kernel *k, PyObject *arg)
 {
     int64_t tick;
-    if (igrl_int64(arg, &tick) < 0)
+    if (igrl_ready(k->ready) < 0 || igrl_int64(arg, &tick) < 0)
         return NULL;
     const Py_ssize_t A = k->A, C = k->C;
     Py_ssize_t n_present = 0;
@@ -731,7 +735,8 @@ PyDoc_STRVAR(random_cells_doc, "random_cells(tick, agent, cells)\n--\n\n"
 static PyObject *kernel_random_cells(Kernel *k, PyObject *const *args, Py_ssize_t nargs)
 {
     int64_t tick, agent;
-    if (igrl_nargs(nargs, 3, "random_cells(tick, agent, cells)") < 0 || igrl_int64(args[0], &tick) < 0
+    if (igrl_ready(k->ready) < 0 || igrl_nargs(nargs, 3, "random_cells(tick, agent, cells)") < 0
+        || igrl_int64(args[0], &tick) < 0
         || igrl_int64(args[1], &agent) < 0)
         return NULL;
     Py_buffer vc;
@@ -793,6 +798,8 @@ static inline Py_ssize_t nearest_and_near(const int64_t *xs, const int64_t *ys, 
 
 static PyObject *kernel_perceive(Kernel *k, PyObject *arg)
 {
+    if (igrl_ready(k->ready) < 0)
+        return NULL;
     const Py_ssize_t B = k->B, A = k->A, C = k->C;
     Py_buffer vo;
     if (get_int64s(arg, &vo, "out", B * A, 1) < 0)

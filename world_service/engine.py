@@ -111,20 +111,24 @@ class CubeWorld:
         )
         self.shape = (self.batch, self.n_agents)  # of actions, rewards, perceptions
 
-    # The arrays the kernel holds, read-only as attributes (their contents are not).
+    # The arrays the kernel holds, as read-only views: the kernel trusts their contents (cells in
+    # range, a consistent grid), so nothing outside this class writes them.
     rules = property(lambda self: self._rules)
-    seeds = property(lambda self: self._seeds)
-    cell_x = property(lambda self: self._cell_x, doc="(cells,) int64: x of each padded cell (-1 or W on the ring)")
-    cell_y = property(lambda self: self._cell_y, doc="(cells,) int64: y of each padded cell (-1 or H on the ring)")
-    inner = property(lambda self: self._inner, doc="(cells,) bool: the padded cells that are inner cells")
-    grid = property(lambda self: self._grid, doc="(B, cells) int32: EMPTY, WALL, agent id or CUBE_BASE + cube id")
-    agent_colour = property(lambda self: self._agent_colour)
-    agent_present = property(lambda self: self._agent_present)
-    agent_cell = property(lambda self: self._agent_cell, doc="(B, A) int64: padded cell, or NOT_ON_GRID")
-    cube_colour = property(lambda self: self._cube_colour)
-    cube_cell = property(lambda self: self._cube_cell, doc="(B, C) int64: padded cell, or NOT_ON_GRID")
-    cube_left_tick = property(lambda self: self._cube_left_tick)
-    cube_left_rank = property(lambda self: self._cube_left_rank)
+    seeds = property(lambda self: _read_only(self._seeds))
+    cell_x = property(lambda self: _read_only(self._cell_x),
+                      doc="(cells,) int64: x of each padded cell (-1 or W on the ring)")
+    cell_y = property(lambda self: _read_only(self._cell_y),
+                      doc="(cells,) int64: y of each padded cell (-1 or H on the ring)")
+    inner = property(lambda self: _read_only(self._inner), doc="(cells,) bool: the padded cells that are inner cells")
+    grid = property(lambda self: _read_only(self._grid),
+                    doc="(B, cells) int32: EMPTY, WALL, agent id or CUBE_BASE + cube id")
+    agent_colour = property(lambda self: _read_only(self._agent_colour))
+    agent_present = property(lambda self: _read_only(self._agent_present))
+    agent_cell = property(lambda self: _read_only(self._agent_cell), doc="(B, A) int64: padded cell, or NOT_ON_GRID")
+    cube_colour = property(lambda self: _read_only(self._cube_colour))
+    cube_cell = property(lambda self: _read_only(self._cube_cell), doc="(B, C) int64: padded cell, or NOT_ON_GRID")
+    cube_left_tick = property(lambda self: _read_only(self._cube_left_tick))
+    cube_left_rank = property(lambda self: _read_only(self._cube_left_rank))
 
     # ----------------------------------------------------------------- set-up
 
@@ -220,7 +224,7 @@ class CubeWorld:
         """A world of another size and set of cubes, with these seeds, rules, tick and agent
         ids (absent ones stay absent); nothing is placed until a map or random placement."""
         world = CubeWorld(width, height, self.seeds, self.agent_colour, cube_colours, self.rules)
-        world.agent_present[:] = self.agent_present
+        world._agent_present[:] = self._agent_present
         world.tick = self.tick
         return world
 
@@ -257,6 +261,12 @@ class CubeWorld:
         self.kernel.step(self.tick, actions, rewards, fusions)
         self.tick += 1
         return TickResult(rewards, fusions)
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
 
 
 def _match_by_colour(placements, ids: np.ndarray, colours: np.ndarray, what: str,
