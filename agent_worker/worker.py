@@ -260,8 +260,9 @@ class Worker:
         self.inbox.close()
 
 
-def run_worker(config: WorkerConfig) -> int:
-    """Join, serve, checkpoint and leave; one line on standard error says how it ended."""
+def run_worker(config: WorkerConfig, prog: str = "igrl worker") -> int:
+    """Join, serve, checkpoint and leave; one line on standard error, under the name `prog`,
+    says how it ended."""
     stop = threading.Event()
     running: list[Worker] = []
 
@@ -276,7 +277,7 @@ def run_worker(config: WorkerConfig) -> int:
             try:
                 worker = Worker(config, session)
             except WorkerError as error:
-                print(f"igrl worker: error: {error}", file=sys.stderr)
+                print(f"{prog}: error: {error}", file=sys.stderr)
                 return 3
             running.append(worker)
             began = time.monotonic()
@@ -286,7 +287,7 @@ def run_worker(config: WorkerConfig) -> int:
                 saved = worker.save()
                 worker.close()
             where = f"; parameters saved to {saved}" if saved else ""
-            print(f"igrl worker: agent {worker.agent} ({m.COLOURS[config.colour]}, {config.learner.name}) "
+            print(f"{prog}: agent {worker.agent} ({m.COLOURS[config.colour]}, {config.learner.name}) "
                   f"acted {worker.ticks} ticks in {time.monotonic() - began:.1f} s, {worker.reason}{where}",
                   file=sys.stderr)
             return 1 if worker.world_gone else 0

@@ -6,6 +6,7 @@ the machinery (a process of a run, a disk that fills up) in one line and status 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from agent_worker.params import OutputPathError, ParamsFileError
@@ -58,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     except (WorkerError, RuntimeFailure) as error:  # a process of a run failed, or did not answer
         print(f"igrl {args.command}: error: {error}", file=sys.stderr)
         return EXIT_RUNTIME
+    except BrokenPipeError:  # the reader went away (`igrl perceive ... | head`): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as error:  # the machine refused something checked before (a disk filled up)
         where = f" {error.filename}" if error.filename else ""
         print(f"igrl {args.command}: error:{where} {error.strerror or error}", file=sys.stderr)

@@ -22,6 +22,7 @@ from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, ask, open_sess
 from world_service import command as world_command
 
 from ..checks import UsageError
+from ..zenoh_runtime import RuntimeFailure
 
 
 def add_parsers(sub, formatter) -> None:
@@ -65,7 +66,7 @@ def attach(args: argparse.Namespace) -> int:
             config = worker_command.config_from(args)
     else:
         config = worker_command.config_from(args)
-    return run_worker(config)
+    return run_worker(config, "igrl attach")
 
 
 def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
@@ -87,6 +88,7 @@ def watch(args: argparse.Namespace) -> int:
     keys = Keys(args.run_id)
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:
+        _await_world(session, keys, args.connect or [DEFAULT_ENDPOINT])
         subscriptions = [session.declare_subscriber(k, inbox.put) for k in (keys.metrics, keys.events)]
         if args.grid:
             subscriptions.append(session.declare_subscriber(keys.view, inbox.put))
@@ -124,6 +126,17 @@ def watch(args: argparse.Namespace) -> int:
             for s in subscriptions:
                 s.undeclare()
     return 0
+
+
+def _await_world(session, keys: Keys, endpoints: list[str], timeout: float = 5.0) -> None:
+    """RuntimeFailure unless the run's world is up (its liveliness token) within `timeout`."""
+    due = time.monotonic() + timeout
+    while time.monotonic() < due:
+        if list(session.liveliness().get(keys.world_alive, timeout=0.5)):
+            return
+        time.sleep(0.1)
+    raise RuntimeFailure(f"no world of run {keys.run!r} answered at {', '.join(endpoints)} within {timeout:g} s "
+                         "(is the run going, and is that its endpoint?)")
 
 
 def _control(session, keys: Keys, op: str, **args) -> None:

@@ -97,3 +97,12 @@ def test_evaluate_refuses_a_bad_parameter_file(tmp_path):
     bad.write_bytes(b"garbage")
     proc = igrl("evaluate", "--params", bad, check=False)
     assert proc.returncode == 2 and f"{bad}: not an igrl parameter file" in proc.stderr
+
+
+def test_output_cut_short_by_its_reader_ends_quietly(tmp_path):
+    """`igrl perceive MAP --json | head`: no 'Broken pipe' error when the reader stops early."""
+    crowded = tmp_path / "crowded.txt"
+    crowded.write_text("\n".join("YB" * 40 for _ in range(80)) + "\n")  # 6,400 agents: a long JSON
+    command = f"{Path(sys.executable).with_name('igrl')} perceive {crowded} --json | head -c 100"
+    done = subprocess.run(command, shell=True, capture_output=True, text=True, timeout=120)
+    assert len(done.stdout) == 100 and done.stderr == "", done.stderr

@@ -214,3 +214,16 @@ def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
     assert len(rows) >= 4 and any("Y" in r for r in rows), grid.stdout
     watcher.control("shutdown")
 
+
+
+def test_watch_and_attach_with_no_world_there_say_so_in_one_line(endpoint):
+    igrl = str(Path(sys.executable).with_name("igrl"))
+    began = time.monotonic()
+    watch = subprocess.run([igrl, "watch", "nosuch", "--connect", endpoint, "--once"], capture_output=True,
+                           text=True, timeout=60)
+    assert watch.returncode == 1 and time.monotonic() - began < 20
+    assert watch.stderr.startswith("igrl watch: error: no world of run 'nosuch' answered at") and \
+        len(watch.stderr.strip().splitlines()) == 1, watch.stderr
+    attach = subprocess.run([igrl, "attach", "nosuch", "--connect", endpoint, "--colour", "yellow",
+                             "--join-timeout", "2"], capture_output=True, text=True, timeout=60)
+    assert attach.returncode == 3 and attach.stderr.startswith("igrl attach: error: no world service"), attach.stderr
