@@ -124,8 +124,9 @@ def test_tables_and_try_results_may_be_larger_than_other_messages():
         m.Policy(0, {}, [2, 256, 4], b"\0" * 8, 0, {}).tables()
 
 
-def test_the_protocol_pages_batched_test_vectors_hold():
+def test_the_protocol_pages_message_test_vectors_hold():
     page = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
-    ticks = m.encode(m.tick_for(41, np.array([517, 3]), np.array([0.0, 5.0]), False))
-    actions = m.encode(m.answer_for(3, 41, "00112233445566aa", np.array([1, 2]), 2))
-    assert f"`{ticks.hex()}`" in page and f"`{actions.hex()}`" in page
+    for obs, rewards, new_try, actions in (([517], [5.0], True, [1]), ([517, 3], [0.0, 5.0], False, [1, 2])):
+        tick = m.encode(m.tick_for(41, np.array(obs), np.array(rewards), new_try))
+        answer = m.encode(m.answer_for(3, 41, "00112233445566aa", np.array(actions), len(actions)))
+        assert f"`{tick.hex()}`" in page and f"`{answer.hex()}`" in page
