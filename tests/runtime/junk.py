@@ -3,7 +3,7 @@
 On every key the world listens on (actions and leaves of agents 0..9, join and control
 queries, agents' liveliness) it sends, in turn: garbage bytes, wrong versions, wrong types,
 oversized payloads, wrong tokens, another agent's id, actions out of range and for stale
-ticks.  Prints how many messages it sent."""
+ticks, in the scalar form and the batched one (`actions`).  Prints how many messages it sent."""
 
 from __future__ import annotations
 
@@ -27,7 +27,12 @@ def payloads() -> list[bytes]:
             msgpack.packb({"v": PROTOCOL_VERSION, "type": "leave", "agent": 0, "token": "f" * 16}),
             msgpack.packb({"v": PROTOCOL_VERSION, "type": "join", "colour": 7, "learner": "x", "label": "",
                            "batch": 1}),
-            msgpack.packb({"v": PROTOCOL_VERSION, "type": "control", "op": "explode", "args": {}})]
+            msgpack.packb({"v": PROTOCOL_VERSION, "type": "control", "op": "explode", "args": {}}),
+            # the batched forms: a wrong length, an action over 3, a stale tick, the wrong token
+            msgpack.packb({**good, "type": "actions", "actions": b"\x01"}),
+            msgpack.packb({**good, "type": "actions", "actions": b"\x07\x07\x07"}),
+            msgpack.packb({**good, "type": "actions", "actions": b"\x01\x01\x01", "tick": 10**6}),
+            msgpack.packb({**good, "type": "actions", "actions": b"\x01\x01\x01"})]
 
 
 def main(run: str, endpoint: str, seconds: float) -> int:

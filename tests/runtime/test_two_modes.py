@@ -72,10 +72,11 @@ def test_agents_joining_mid_run_by_cloning_give_the_in_process_trajectory(tmp_pa
     assert {x["at_tick"] for x in lineage[2:]} == {first}
 
 
-def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path):
-    config = RunConfig(short_paper(50), seed=SEED + 2, batch=1, window=100)
+@pytest.mark.parametrize("batch", [1, 3])
+def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path, batch):
+    config = RunConfig(short_paper(50), seed=SEED + 2, batch=batch, window=100)
     endpoint = free_loopback_endpoint()
-    runtime = ZenohRuntime("sprayed", config.seed, config.rules, tmp_path, endpoint)
+    runtime = ZenohRuntime("sprayed", config.seed, config.rules, tmp_path, endpoint, batch=batch)
     sprayer = subprocess.Popen([sys.executable, "-m", "tests.runtime.junk", "sprayed", endpoint, "4"],
                                stdout=subprocess.PIPE, text=True)
     try:
