@@ -68,6 +68,11 @@ def numbers_of(text: str, option: str, low: float, high: float) -> list[float]:
 
 def experiment(args: argparse.Namespace) -> int:
     folder = Path(args.out or f"runs/experiments/{args.name}{'-quick' if args.quick else ''}")
+    alphas = numbers_of(args.alphas, "--alphas", 0.0, 1e6)  # checked for every experiment, used by tune
+    betas = numbers_of(args.betas, "--betas", 0.0, 1.0)
+    if args.name != "replot" and (folder / "results.json").exists():
+        raise UsageError(f"--out {folder}: holds the results of an earlier run; choose another --out, or remove "
+                         "the folder to run it again")
     check_output(str(folder / "results.json"), "--out")
     if args.name == "replot":
         result = json.loads((folder / "results.json").read_text())
@@ -82,9 +87,6 @@ def experiment(args: argparse.Namespace) -> int:
             raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and {scale.curve_ticks}")
     progress = (lambda text: None) if args.quiet else (lambda text: print(f"{args.name}: {text}", file=sys.stderr,
                                                                           flush=True))
-    if args.name == "tune":
-        alphas = numbers_of(args.alphas, "--alphas", 0.0, 1e6)
-        betas = numbers_of(args.betas, "--betas", 0.0, 1.0)
     runtimes = in_process
     if args.runtime == "zenoh":
         from ..zenoh_runtime import OverZenoh

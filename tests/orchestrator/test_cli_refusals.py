@@ -40,6 +40,8 @@ def inputs(where: Path) -> None:
     save(where / "yellow.npz", PolicyTables(np.zeros((1, 1, 256, 4)), [0], {}))
     (where / "no-agents.toml").write_text(NO_AGENTS_CURRICULUM)
     (where / "zero-agents.toml").write_text(ZERO_AGENTS_CURRICULUM)
+    (where / "done").mkdir()
+    (where / "done" / "results.json").write_text("{}")
 
 
 # (id, arguments, what the message must say): the file or option, and what is accepted
@@ -136,6 +138,11 @@ CASES = [
     ("attach-two-starts", ("attach", "main", "--colour", "yellow", "--params", "yellow.npz", "--copy-from", "0"),
      ["--params", "--copy-from"]),
     ("watch-bad-run-id", ("watch", "a b"), ["RUN", "a run id is"]),
+    # experiments
+    ("experiment-alphas-not-numbers", ("experiment", "table2", "--quick", "--alphas", "xyz", "--out", "e"),
+     ["--alphas 'xyz'"]),
+    ("experiment-out-holds-results", ("experiment", "fig2", "--quick", "--out", "done"),
+     ["--out done", "results of an earlier run", "another --out"]),
     # sizes
     ("evaluate-10-million-series", ("evaluate", "--random", "--series", "10000000", "--ticks", "10"),
      ["GB", "10,000,000 worlds", "lower --series", "--max-memory"]),
