@@ -80,6 +80,7 @@ class ZenohRuntime:
         if view:
             world_args.append("--view")
         self.world = self.processes.start("world", "world_service", world_args)
+        self.session = None
         try:
             self.session = open_session(listen=[listen], connect=[endpoint])
             self._subscription = self.session.declare_subscriber(self.keys.events, self._events.put)
@@ -87,6 +88,8 @@ class ZenohRuntime:
             self._wait_for_world()
         except BaseException:
             self.processes.close()
+            if self.session is not None:
+                self.session.close()
             raise
 
     # ------------------------------------------------------------ plumbing
