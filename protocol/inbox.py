@@ -66,13 +66,6 @@ class Inbox:
             if len(sample.payload):
                 return HOT, sample
 
-    def drain_hot(self) -> object | None:
-        """A hot sample already received, without waiting (None if there is none)."""
-        while (sample := self._hot.try_recv()) is not None:
-            if len(sample.payload):
-                return sample
-        return None
-
     def interrupt(self) -> None:
         """Make `next` return None now (safe from a signal handler)."""
         self._interrupted = True
