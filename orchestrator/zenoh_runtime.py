@@ -26,7 +26,7 @@ from agent_worker.registry import LearnerSpec
 from protocol import messages as m
 from protocol.keys import Keys
 from protocol.seeds import world_seeds
-from protocol.session import ANY_LOOPBACK_PORT, ask, free_loopback_endpoint, open_session
+from protocol.session import ANY_LOOPBACK_PORT, ask, free_loopback_endpoint, open_session, token_present
 from world_service.maps import WorldMap, render_map
 from world_service.rules import Rules
 
@@ -95,14 +95,13 @@ class ZenohRuntime:
     # ------------------------------------------------------------ plumbing
 
     def _wait_for_world(self) -> None:
-        due = time.monotonic() + START_TIMEOUT
-        while time.monotonic() < due:
+        def exited() -> None:
             if self.world.process.poll() is not None:
                 raise RuntimeFailure(f"the world service exited (status {self.world.process.returncode}):\n"
                                      f"{self.world.tail()}")
-            if list(self.session.liveliness().get(self.keys.world_alive, timeout=0.5)):
-                return
-            time.sleep(0.05)
+
+        if token_present(self.session, self.keys.world_alive, START_TIMEOUT, exited):
+            return
         raise RuntimeFailure(f"the world service did not come up within {START_TIMEOUT:g} s:\n{self.world.tail()}")
 
     def check_processes(self) -> None:

@@ -108,6 +108,19 @@ def ask(session, key: str, payload: bytes, timeout: float, alive=None):
         time.sleep(0.05)
 
 
+def token_present(session, key: str, timeout: float, alive=None) -> bool:
+    """Whether a liveliness token on `key` (a world's, say) is seen within `timeout` seconds;
+    `alive()`, called between looks, raises to give up sooner."""
+    due = time.monotonic() + timeout
+    while time.monotonic() < due:
+        if alive is not None:
+            alive()
+        if list(session.liveliness().get(key, timeout=0.5)):
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def _next_reply(replies: queue.SimpleQueue, alive):
     """The next reply of a query, or None when the query is over."""
     while True:

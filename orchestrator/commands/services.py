@@ -18,7 +18,7 @@ from agent_worker.worker import run_worker
 from protocol import messages as m
 from protocol.arguments import endpoint, float_in, int_in, run_id
 from protocol.keys import Keys
-from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, ask, open_session
+from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, ask, open_session, token_present
 from world_service import command as world_command
 
 from ..checks import UsageError
@@ -130,11 +130,8 @@ def watch(args: argparse.Namespace) -> int:
 
 def _await_world(session, keys: Keys, endpoints: list[str], timeout: float = 5.0) -> None:
     """RuntimeFailure unless the run's world is up (its liveliness token) within `timeout`."""
-    due = time.monotonic() + timeout
-    while time.monotonic() < due:
-        if list(session.liveliness().get(keys.world_alive, timeout=0.5)):
-            return
-        time.sleep(0.1)
+    if token_present(session, keys.world_alive, timeout):
+        return
     raise RuntimeFailure(f"no world of run {keys.run!r} answered at {', '.join(endpoints)} within {timeout:g} s "
                          "(is the run going, and is that its endpoint?)")
 

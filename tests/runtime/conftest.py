@@ -15,7 +15,7 @@ import pytest
 from orchestrator.launch import Processes
 from protocol import messages as m
 from protocol.keys import Keys
-from protocol.session import ANY_LOOPBACK_PORT, free_loopback_endpoint, open_session
+from protocol.session import ANY_LOOPBACK_PORT, free_loopback_endpoint, open_session, token_present
 
 
 def children(parent: int | None = None, module: str | None = None) -> list[int]:
@@ -98,12 +98,7 @@ class Watcher:
         raise AssertionError(f"no answer to control {op!r}")
 
     def wait_world(self, timeout: float = 20.0) -> None:
-        due = time.monotonic() + timeout
-        while time.monotonic() < due:
-            if list(self.session.liveliness().get(self.keys.world_alive, timeout=0.5)):
-                return
-            time.sleep(0.05)
-        raise AssertionError("the world service did not come up")
+        assert token_present(self.session, self.keys.world_alive, timeout), "the world service did not come up"
 
 
 def start_world(procs, run: str, endpoint: str, *extra: str):
