@@ -11,8 +11,9 @@ from pathlib import Path
 
 from agent_worker.params import check_output  # noqa: F401  (one home for the check of output paths)
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
+from world_service.rules import MAX_SIDE
 
-MAX_GRID_SIDE = 2048
+MAX_GRID_SIDE = MAX_SIDE
 """Largest grid side accepted (perception and the engine are vectorised; a grid this size
 costs seconds per tick at B = 1)."""
 MAX_GRID_CELLS = 1 << 22

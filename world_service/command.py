@@ -10,7 +10,7 @@ from protocol.arguments import endpoint, float_in, int_in, json_object, run_id
 from protocol.messages import MAX_BATCH
 from protocol.session import DEFAULT_ENDPOINT
 
-from .rules import Rules
+from .rules import MAX_SIDE, Rules
 from .service import WorldConfig, run_world
 
 
@@ -58,8 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the first world of the run seed this service plays (default %(default)s)")
     parser.add_argument("--batch", type=int_in(1, MAX_BATCH), default=1,
                         help="independent worlds played in lockstep, every agent in all of them (default %(default)s)")
-    parser.add_argument("--width", type=int_in(3, 2048), default=8, help="grid width (default %(default)s)")
-    parser.add_argument("--height", type=int_in(3, 2048), default=8, help="grid height (default %(default)s)")
+    parser.add_argument("--width", type=int_in(3, MAX_SIDE), default=8, help="grid width (default %(default)s)")
+    parser.add_argument("--height", type=int_in(3, MAX_SIDE), default=8, help="grid height (default %(default)s)")
     parser.add_argument("--cubes", type=int_in(0), default=2, help="cubes, half of each colour (default %(default)s)")
     parser.add_argument("--deadline", type=float_in(0.001, 3600), default=2.0,
                         help="seconds an agent has to answer a tick (default %(default)s)")

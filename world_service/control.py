@@ -12,12 +12,11 @@ from typing import TYPE_CHECKING
 from protocol import messages as m
 
 from .maps import MapError, parse_map
-from .rules import fits
+from .rules import MAX_SIDE, fits
 
 if TYPE_CHECKING:
     from .service import WorldService
 
-MAX_SIDE = 2048
 LONGEST_TRY = 10_000_000
 
 

@@ -10,6 +10,9 @@ from protocol.messages import BLUE as BLUE
 from protocol.messages import COLOURS as COLOUR_NAMES  # noqa: F401
 from protocol.messages import YELLOW as YELLOW
 
+MAX_SIDE = 2048
+"""The longest side of a grid igrl takes (world service, command line, control)."""
+
 # Action indices, clockwise from north, and their (dx, dy) offsets (y grows southward).
 N, E, S, W = 0, 1, 2, 3
 ACTION_NAMES = ("N", "E", "S", "W")
