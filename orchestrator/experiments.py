@@ -28,8 +28,8 @@ from world_service.rules import Rules
 
 from .curriculum import Curriculum, load_curriculum, random_placement
 from .evaluation import Population, evaluate
-from .stats import Interval, mean_interval
 from .runtime import RuntimeFactory, in_process
+from .stats import Interval, mean_interval
 from .training import DEFAULT_LEARNER, DEFAULT_TRY_TICKS, RunConfig, TrainResult, train
 
 AGENTS = (2, 4, 8, 16, 20)

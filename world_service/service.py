@@ -37,10 +37,10 @@ from protocol.keys import Keys
 from protocol.seeds import world_seeds
 from protocol.session import RELIABLE, open_session
 
-from .admission import Agent, Admission
+from . import control
+from .admission import Admission, Agent
 from .engine import CubeWorld
 from .lockstep import Lockstep
-from . import control
 from .maps import render_map
 from .rules import Rules, alternating_colours
 

@@ -18,8 +18,8 @@ from protocol.arguments import int_in
 from .. import experiments as ex
 from ..checks import UsageError, check_output, finite_json
 from ..curriculum import to_toml
-from ..runtime import in_process
 from ..figures import draw
+from ..runtime import in_process
 from .common import emit
 
 NAMES = ("table2", "fig2", "fig3", "fig4", "tune", "replot")
