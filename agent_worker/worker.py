@@ -108,6 +108,7 @@ class Worker:
         params = None if config.params is None else tables_for_worlds(config.params, self.batch)
         self.step = AgentStep(make_learner(config.learner, self.batch, self.seeds, self.agent, params))
         self._raw, self._reward = np.zeros(1, dtype=np.int64), np.zeros(1)  # a world of one: reused
+        self._ticks = (m.Tick, m.Stop) if self.batch == 1 else (m.Ticks, m.Stop)  # the world's form, as it takes ours
         s, agent = session, self.agent
         self.inbox = Inbox(s, self.keys.tick(agent), self.keys.tick(agent), 0.5)
         self._declared = [
@@ -160,18 +161,16 @@ class Worker:
 
     def _tick(self, sample) -> None:
         try:
-            message = m.decode(sample.payload.to_bytes(), m.Tick, m.Ticks, m.Stop)
+            message = m.decode(sample.payload.to_bytes(), *self._ticks)
             if type(message) is m.Ticks:
                 raw, reward = message.arrays(self.batch)
-            elif type(message) is m.Tick and self.batch == 1:
+            elif type(message) is m.Tick:
                 raw, reward = self._raw, self._reward
                 reward[0] = message.reward
                 if message.obs is None:
                     raw = None
                 else:
                     raw[0] = message.obs
-            elif type(message) is m.Tick:
-                raise m.ProtocolError("type", f"a tick of one world where this world plays {self.batch}")
         except m.ProtocolError as error:
             log.warning("agent %d: rejected a message on its tick key: %s", self.agent, error)
             return
