@@ -8,9 +8,10 @@ follows exactly the trajectory of a batch of one with that seed.
 The rules themselves are compiled, once, in `world_service/_kernel.c` (a CPython
 extension built by `pip install`): the tick, random placement, a joining agent's random
 cell and perception are each one C call over the whole batch, so a tick costs a few
-microseconds at B = 1 and scales with B from there.  This class owns the state, as numpy
-arrays the kernel reads and writes in place, and does the rest: set-up, maps, snapshots,
-agents joining and leaving.
+microseconds at B = 1 and scales with B from there.  Where it is not built (or with
+IGRL_PURE_PYTHON=1), its numpy twin `_kernel_py.py` runs instead, bit for bit the same.
+This class owns the state, as numpy arrays the kernel reads and writes in place, and does
+the rest: set-up, maps, snapshots, agents joining and leaving.
 
 The grid is stored flat with a ring of wall cells around it, so that a run of pushed
 objects always ends on an empty or a wall cell and needs no bounds checks.  Cell
@@ -33,15 +34,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from protocol import backend
+
 from .maps import Placement, WorldMap
 from .rules import BLUE, COLOUR_NAMES, YELLOW, Rules
 
-try:
-    from . import _kernel
-except ImportError as error:  # pragma: no cover - only without a build
-    raise ImportError(
-        "world_service._kernel, the compiled rules, is not built: run `pip install -e .` (or `make test`)"
-    ) from error
+_kernel = backend.load("world_service._kernel", "world_service._kernel_py")
 
 EMPTY = _kernel.EMPTY
 WALL = _kernel.WALL
@@ -64,6 +62,8 @@ class CubeWorld:
 
     The state arrays (`grid`, `agent_cell`, `cube_cell`, ...) are bound to the compiled
     kernel: read and write them in place, never rebind them."""
+
+    kernels = _kernel  # the module whose Kernel runs the rules (the tests set its twin)
 
     def __init__(
         self,
@@ -102,7 +102,7 @@ class CubeWorld:
 
     def _bind(self) -> None:
         """(Re)bind the kernel to the state arrays; needed whenever one is reallocated."""
-        self.kernel = _kernel.Kernel(
+        self.kernel = self.kernels.Kernel(
             self.width, self.height, self._grid, self._agent_cell, self._cube_cell,
             self._cube_left_tick, self._cube_left_rank, self._agent_colour, self._agent_present,
             self._cube_colour, self._inner, self._blank, self._cell_x, self._cell_y, self._seeds,

@@ -7,8 +7,7 @@ import pytest
 from protocol.draws import Stream, key, uniform
 from tests.helpers import world_of
 from tests.reference_model import RefWorld
-from world_service import _kernel
-from world_service.engine import NO_ACTION, CubeWorld
+from world_service.engine import NO_ACTION, CubeWorld, _kernel
 from world_service.maps import Placement, WorldMap
 from world_service.perception import direction4, perceive, sector8
 from world_service.rules import Rules, alternating_colours

@@ -6,11 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent_worker import _tabular
-from agent_worker.learners import Olpomdp
+from agent_worker.learners import Olpomdp, _tabular
 from protocol.seeds import world_seeds
-from world_service import _kernel
-from world_service.engine import CubeWorld
+from world_service.engine import CubeWorld, _kernel
 
 
 @pytest.mark.parametrize("name", ["grid", "agent_cell", "cube_cell", "cube_left_tick", "cube_left_rank",
