@@ -25,16 +25,13 @@ from typing import Protocol
 
 import numpy as np
 
+from protocol import backend
 from protocol.draws import Stream, key
 from protocol.observations import N_RAW_OBSERVATIONS
 
 from .symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 
-try:
-    from . import _tabular
-except ImportError as error:  # pragma: no cover - only without a build
-    raise ImportError("agent_worker._tabular, the compiled learners, is not built: run `pip install -e .` "
-                      "(or `make test`)") from error
+_tabular = backend.load("agent_worker._tabular", "agent_worker._tabular_py")
 
 DEFAULT_ALPHA = 0.15  # OLPOMDP's step size and trace decay, as tuned (docs/results.md)
 DEFAULT_BETA = 0.85
