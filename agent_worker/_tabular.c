@@ -270,13 +270,13 @@ static void draw(Tabular *t, int64_t tick)
     const Py_ssize_t ahead = 8; /* rows are random in tables of megabytes: ask for them early */
     if (t->mode != UNIFORM)
         for (Py_ssize_t i = 0; i < ahead && i < t->N; i++)
-            __builtin_prefetch(table + (i * t->n_obs + obs[i]) * t->width);
+            IGRL_PREFETCH(table + (i * t->n_obs + obs[i]) * t->width);
     for (Py_ssize_t i = 0; i < t->N; i++) {
         double *p = pi + i * n;
         if (t->mode != UNIFORM && i + ahead < t->N) {
             const double *next = table + ((i + ahead) * t->n_obs + obs[i + ahead]) * t->width;
-            __builtin_prefetch(next);
-            __builtin_prefetch(next + 8);
+            IGRL_PREFETCH(next);
+            IGRL_PREFETCH(next + 8);
         }
         if (t->mode == UNIFORM) {
             for (Py_ssize_t a = 0; a < n; a++)

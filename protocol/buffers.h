@@ -2,6 +2,7 @@
  * of a given item kind and size, refused with a ValueError naming the argument otherwise, and
  * the argument count and integers of a fast call.  Shared by world_service/_kernel.c and
  * agent_worker/_tabular.c, which read and write the arrays the Python side owns, in place.
+ * Also what the two need to compile alike with GCC, Clang and MSVC.
  */
 #ifndef IGRL_BUFFERS_H
 #define IGRL_BUFFERS_H
@@ -10,6 +11,21 @@
 #include <Python.h>
 #include <stdint.h>
 #include <string.h>
+
+/* A hint that the memory at p is read soon (speed only): GCC's and Clang's builtin, nothing
+ * where the compiler has none (MSVC). */
+#if defined(__GNUC__) || defined(__clang__)
+#define IGRL_PREFETCH(p) __builtin_prefetch(p)
+#else
+#define IGRL_PREFETCH(p) ((void)0)
+#endif
+
+/* No fused multiply-add contraction, which would change results bit for bit: GCC and Clang
+ * are given -ffp-contract=off (setup.py); MSVC's /fp:precise contracts by default before
+ * Visual Studio 2022 17.0, so it is refused here whatever the version. */
+#if defined(_MSC_VER) && !defined(__clang__)
+#pragma fp_contract(off)
+#endif
 
 /* Whether a buffer's items are of `kind` ('i' signed, 'u' unsigned, 'b' bool, 'f' double) and
  * `size` bytes. */
