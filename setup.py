@@ -3,11 +3,16 @@
 counter-based draws of protocol/draws.h and the buffer checks of protocol/buffers.h.
 
 Everything else is in pyproject.toml.  The flags keep results bit-identical across machines:
-no -march=native, and no fused multiply-add contraction.
+no -march=native, and no fused multiply-add contraction.  Both kernels are optional: where
+they cannot be built (no C compiler), the install goes on without them and igrl runs their
+numpy twins (protocol/backend.py).
 """
+
+import sys
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
+from setuptools.errors import CCompilerError, ExecError, PlatformError
 
 # GCC and Clang: -ffp-contract=off forbids fused multiply-adds (GCC in its GNU modes and Clang make them by default).
 UNIX_FLAGS = ["-O2", "-ffp-contract=off", "-std=c11", "-Wall", "-Wextra", "-Wno-unused-parameter",
@@ -19,16 +24,31 @@ UNIX_FLAGS = ["-O2", "-ffp-contract=off", "-std=c11", "-Wall", "-Wextra", "-Wno-
 # specify /fp:precise", learn.microsoft.com/cpp/build/reference/fp-specify-floating-point-behavior).
 # Older versions contracted under /fp:precise: protocol/buffers.h says #pragma fp_contract(off).
 MSVC_FLAGS = ["/std:c11", "/fp:precise"]
+# A compiler that fails or is missing, a failed link (CompileError and LinkError are CCompilerErrors), no
+# MSVC found (PlatformError).
+BUILD_ERRORS = (CCompilerError, ExecError, PlatformError)
 
 
-class FlagsPerCompiler(build_ext):
-    """build_ext with each compiler's flags."""
+class OptionalBuildExt(build_ext):
+    """build_ext with each compiler's flags, where a kernel that cannot be compiled or linked
+    is left out (igrl then runs its pure-Python twin) and said so in one line."""
 
     def build_extensions(self) -> None:
         flags = MSVC_FLAGS if self.compiler.compiler_type == "msvc" else UNIX_FLAGS
         for extension in self.extensions:
             extension.extra_compile_args = flags
+        self.skipped: list[str] = []
         super().build_extensions()
+        if self.skipped:
+            print(f"igrl: the compiled kernels ({', '.join(self.skipped)}) were skipped, as they could not be "
+                  "built here (no working C compiler, or see its errors above); igrl will run its pure-Python "
+                  "fallback, several times slower", file=sys.stderr, flush=True)
+
+    def build_extension(self, ext: Extension) -> None:
+        try:
+            super().build_extension(ext)
+        except BUILD_ERRORS:
+            self.skipped.append(ext.name)
 
 
 def kernel(name: str, source: str) -> Extension:
@@ -38,4 +58,4 @@ def kernel(name: str, source: str) -> Extension:
 
 setup(ext_modules=[kernel("world_service._kernel", "world_service/_kernel.c"),
                    kernel("agent_worker._tabular", "agent_worker/_tabular.c")],
-      cmdclass={"build_ext": FlagsPerCompiler})
+      cmdclass={"build_ext": OptionalBuildExt})
