@@ -30,6 +30,7 @@ MOVE_ORDER, FUSION_ORDER, RESPAWN = int(Stream.MOVE_ORDER), int(Stream.FUSION_OR
 PLACE_CUBE, PLACE_AGENT = int(Stream.PLACE_CUBE), int(Stream.PLACE_AGENT)
 _N_STREAMS = len(Stream)
 _NO_ROOM = "no free cell left to place an object on"
+_FAR = np.iinfo(np.int64).max  # farther than any square distance, later than any rank
 _KINDS = {"i": "bhilq", "u": "BHILQ", "b": "?", "f": "d"}  # buffer formats, as protocol/buffers.h reads them
 
 
@@ -169,8 +170,8 @@ class Kernel:
         s = self._steps[np.where(facing, d, 0)]
         rows = self._rows[:, None]
 
-        def at(k: int) -> np.ndarray:
-            return g[rows, np.clip(cell + k * s, 0, n_cells - 1)]
+        def at(k: int) -> np.ndarray:  # (negative cells, of agents off the grid, index from the end: masked below)
+            return g[rows, np.minimum(cell + k * s, n_cells - 1)]
 
         v1, v2, v3 = at(1), at(2), at(3)
         ok = facing & (v1 >= CUBE_BASE) & (v2 >= CUBE_BASE) & (v3 >= 0) & (v3 < CUBE_BASE)
@@ -229,7 +230,7 @@ class Kernel:
             while walking.any():
                 w = np.flatnonzero(walking)
                 v = g[b[w], end[w]]
-                stuck = (v >= CUBE_BASE) & ~inner[np.clip(end[w] + s[w], 0, inner.size - 1)]
+                stuck = (v >= CUBE_BASE) & ~inner[np.minimum(end[w] + s[w], inner.size - 1)]
                 stopped = (v < 0) | stuck
                 free[w[stopped]] = (v[stopped] == EMPTY) & ~stuck[stopped]
                 walking[w[stopped]] = False
@@ -259,7 +260,7 @@ class Kernel:
         if not due.any():
             return
         n_due = due.sum(axis=1)
-        rank = np.where(due, self._left_tick * (2 * self.C) + self._left_rank, np.iinfo(np.int64).max)
+        rank = np.where(due, self._left_tick * (2 * self.C) + self._left_rank, _FAR)
         order = np.argsort(rank, axis=1, kind="stable")
         h = self._tick_key(RESPAWN, tick)
         for r in range(int(n_due.max())):
@@ -358,13 +359,13 @@ class Kernel:
     @staticmethod
     def _nearest_direction(dx: np.ndarray, dy: np.ndarray, visible: np.ndarray, direction) -> np.ndarray:
         """direction(offset) of the nearest visible object (the first on ties), 0 where none."""
-        if dx.shape[2] == 0:
-            return np.zeros(dx.shape[:2], dtype=np.int64)
-        d2 = np.where(visible, dx * dx + dy * dy, np.iinfo(np.int64).max)
-        j = np.argmin(d2, axis=2)[..., None]
-        found = np.take_along_axis(visible, j, axis=2)[..., 0]
-        chosen = direction(np.take_along_axis(dx, j, axis=2)[..., 0], np.take_along_axis(dy, j, axis=2)[..., 0])
-        return np.where(found, chosen, 0)
+        shape, k = dx.shape[:2], dx.shape[2]
+        if k == 0:
+            return np.zeros(shape, dtype=np.int64)
+        dx, dy, visible = dx.reshape(-1, k), dy.reshape(-1, k), visible.reshape(-1, k)
+        j = np.where(visible, dx * dx + dy * dy, _FAR).argmin(axis=1)
+        r = np.arange(len(j))
+        return np.where(visible[r, j], direction(dx[r, j], dy[r, j]), 0).reshape(shape)
 
 
 # Scalar entry points, for the tests, as the compiled module has them.
