@@ -11,6 +11,7 @@ import sys
 
 from agent_worker.params import OutputPathError, ParamsFileError
 from agent_worker.worker import WorkerError
+from protocol.provenance import describe
 from world_service.maps import MapError
 
 from .checks import UsageError
@@ -33,6 +34,17 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+class _Version(argparse.Action):
+    """--version, worked out only when asked (it runs git and loads the kernels)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(describe())
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     """Refusals on one line: `igrl train: error: argument --ticks: ...; see igrl train --help`."""
 
@@ -43,6 +55,8 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="igrl", formatter_class=_Formatter,
                      description="Multi-agent systems by incremental gradient RL (docs/cli.md).")
+    parser.add_argument("--version", action=_Version,
+                        help="print igrl's version, the commit of its checkout and which kernels run, and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for family in (inspect, train, evaluate, experiment, services):
         family.add_parsers(sub, _Formatter)
