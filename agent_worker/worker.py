@@ -31,6 +31,7 @@ import numpy as np
 from protocol import messages as m
 from protocol.inbox import HOT, Inbox
 from protocol.keys import Keys
+from protocol.provenance import provenance
 from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, RELIABLE, ask, open_session
 
 from . import params as params_file
@@ -239,6 +240,7 @@ class Worker:
             "run": self.config.run, "agent": self.agent, "world_seeds": [int(s) for s in self.seeds],
             "tick": self.last_tick, "ticks_acted": self.ticks,
             "agents": [{"id": self.agent, "colour": self.config.colour, "lineage": self.lineage}],
+            "provenance": provenance(),
         }
         return PolicyTables(self.step.learner.get_params()[:, None], [self.config.colour], meta)
 

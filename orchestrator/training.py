@@ -25,6 +25,7 @@ from agent_worker import params as params_file
 from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA
 from agent_worker.params import PolicyTables
 from agent_worker.registry import LearnerSpec
+from protocol.provenance import provenance
 from protocol.seeds import world_seeds
 from world_service.rules import Rules
 
@@ -191,6 +192,7 @@ def run_curriculum(
             "batch": runtime.batch, "rules": config.rules.as_dict(), "experiments": experiments,
             "ticks": position.tick, "complete": complete,
             "agents": [{"id": a, "colour": runtime.agents[a], "lineage": lineage.get(a, {})} for a in ids],
+            "provenance": provenance(),
         }
         if not complete:
             meta["resume"] = {

@@ -7,6 +7,7 @@ import argparse
 from agent_worker import params
 from agent_worker.heuristic import heuristic_tables
 from protocol.arguments import int_in
+from protocol.provenance import provenance
 from world_service.rules import alternating_colours
 
 from ..checks import FIXED_TABLES, UsageError, check_memory
@@ -54,7 +55,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     data = {
         "policy": policy, "world": f"{width}x{height}", "width": width, "height": height,
         "agents": args.agents, "cubes": args.cubes, "series": args.series, "ticks": args.ticks, "seed": args.seed,
-        "replicas": measure.replicas, "efficiency": measure.efficiency.as_dict(),
+        "replicas": measure.replicas, "efficiency": measure.efficiency.as_dict(), "provenance": provenance(),
     }
     if args.random:
         grouped = "series independent"

@@ -14,6 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from protocol.arguments import int_in
+from protocol.provenance import provenance
 
 from .. import experiments as ex
 from ..checks import UsageError, check_output, finite_json
@@ -105,7 +106,7 @@ def experiment(args: argparse.Namespace) -> int:
         result = ex.tune(seeds, scale, alphas, betas, progress, runtimes)
     result.update({"seeds": seeds, "quick": args.quick, "try_ticks": scale.try_ticks, "runtime": args.runtime,
                    "seconds": round(time.perf_counter() - began, 1),
-                   "command": shlex.join(["igrl", *sys.argv[1:]])})
+                   "command": shlex.join(["igrl", *sys.argv[1:]]), "provenance": provenance()})
     write_folder(folder, result, scale)
     paths, missing = draw(result, folder)
     result["figures"] = [str(p) for p in paths]

@@ -9,6 +9,7 @@ import numpy as np
 
 from agent_worker.symmetry import reduce
 from protocol.arguments import int_in
+from protocol.provenance import provenance
 from protocol.seeds import world_seed
 from world_service.engine import CubeWorld
 from world_service.maps import render_map
@@ -48,7 +49,7 @@ def step(args: argparse.Namespace) -> None:
     rewards = result.rewards[0].tolist()
     text = render_map(world.snapshot()) + "rewards: " + " ".join(f"{r:g}" for r in rewards)
     emit(args, {"map": render_map(world.snapshot()), "rewards": rewards, "fusions": int(result.fusions[0]),
-                "seed": args.seed, "world_seed": seed}, text)
+                "seed": args.seed, "world_seed": seed, "provenance": provenance()}, text)
 
 
 def perceive_map(args: argparse.Namespace) -> None:

@@ -30,6 +30,7 @@ from agent_worker.registry import LearnerSpec, available, factory, make_learner
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
 from protocol.arguments import endpoint, float_in, int_in, run_id
 from protocol.messages import MAX_BATCH
+from protocol.provenance import provenance
 from protocol.session import DEFAULT_ENDPOINT, free_loopback_endpoint
 from world_service.rules import fits
 
@@ -374,6 +375,7 @@ def summary(args, config: RunConfig, result: TrainResult, out: Path, seconds: fl
         "world_seeds": result.tables.meta["world_seeds"],
         "seconds": round(seconds, 2), "experiments": result.experiments,
         "final_efficiency": final.as_dict() if final else None, "curve": result.curve.as_dict(), **extra,
+        "provenance": provenance(),
     }
 
 

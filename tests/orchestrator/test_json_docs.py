@@ -128,6 +128,8 @@ def check_against_docs(output, section: str) -> None:
         if path not in fields:
             problems.append(f"{path}: in the output, not in docs/cli.md ({section})")
     assert not problems, "\n".join(problems)
+    if "provenance" in fields and isinstance(output.get("provenance"), dict):  # one table for every document's
+        check_against_docs(output["provenance"], "Provenance")
 
 
 def run_json(*args) -> object:

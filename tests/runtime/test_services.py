@@ -15,6 +15,7 @@ import numpy as np
 from agent_worker import params
 from agent_worker.params import PolicyTables
 from protocol import messages as m
+from protocol.provenance import provenance, version
 from tests.runtime.conftest import Watcher, start_worker, start_world
 
 ONE_PUSH = "......\n.YybB.\n......\n"
@@ -48,6 +49,7 @@ def test_join_play_leave(procs, session, endpoint, tmp_path):
     for agent, colour in ((0, 0), (1, 1)):
         saved = params.load(tmp_path / f"a{agent}.npz")
         assert saved.colours.tolist() == [colour] and saved.meta["agent"] == agent and saved.meta["ticks_acted"] > 0
+        assert saved.meta["provenance"]["igrl"] == version() and set(saved.meta["provenance"]) == set(provenance())
     assert "stopped by the world" in (procs.log_dir / "y.log").read_text()
 
 
