@@ -39,6 +39,8 @@ class OptionalBuildExt(build_ext):
             extension.extra_compile_args = flags
         self.skipped: list[str] = []
         super().build_extensions()
+        # What is not built is no output: neither copied into the source tree (editable installs) nor listed.
+        self.extensions = [e for e in self.extensions if e.name not in self.skipped]
         if self.skipped:
             print(f"igrl: the compiled kernels ({', '.join(self.skipped)}) were skipped, as they could not be "
                   "built here (no working C compiler, or see its errors above); igrl will run its pure-Python "
