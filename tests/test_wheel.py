@@ -1,7 +1,8 @@
 """The wheel as a user gets it: built from this checkout (pip wheel, without build isolation,
 so nothing is downloaded), installed into a fresh virtual environment, and run with no C
 compiler about and from outside the checkout, it loads its own compiled kernels and learns
-exactly the parameters the source install learns."""
+exactly the parameters the source install learns.  Built with no compiler, it leaves the
+kernels out and says so."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import subprocess
 import sys
 import sysconfig
 import venv
+import zipfile
 from importlib import metadata
 from pathlib import Path
 
@@ -46,15 +48,20 @@ def run(*command, **kwargs) -> subprocess.CompletedProcess:
     return proc
 
 
+def copy_of_checkout(to: Path) -> Path:
+    """The working tree, what the source install runs, less what builds and runs leave: a build
+    of its own, which leaves no build/ in the checkout."""
+    shutil.copytree(CHECKOUT, to, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache", "*.so"))
+    return to
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     """(the installed igrl, its python, the environment to run them in) in a fresh venv."""
     tmp = tmp_path_factory.mktemp("wheel")
     try:
-        # Built from a copy of the working tree: what the source install runs, and no build/ left in the checkout.
-        source = tmp / "source"
-        shutil.copytree(CHECKOUT, source, ignore=shutil.ignore_patterns(
-            ".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache", "*.so"))
+        source = copy_of_checkout(tmp / "source")
         run(*PIP, "wheel", "--no-deps", "--no-build-isolation", "--no-cache-dir", "-w", tmp / "dist", source)
         (wheel,) = (tmp / "dist").glob("igrl-*.whl")
 
@@ -99,3 +106,24 @@ def test_the_installed_wheel_learns_what_the_source_install_learns(installed):
     (theta, colours), (source_theta, source_colours) = tables["wheel"], tables["source"]
     assert theta.shape == (4, 4, 256, 4) and np.abs(theta).sum() > 0  # it learned something
     assert np.array_equal(theta, source_theta) and np.array_equal(colours, source_colours)
+
+
+@pytest.fixture
+def scratch(tmp_path):
+    """tmp_path, emptied afterwards (a copy of the checkout and a build in it)."""
+    yield tmp_path
+    shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+def test_without_a_compiler_the_build_leaves_the_kernels_out_and_says_so(scratch):
+    source = copy_of_checkout(scratch / "source")
+    built = run(*PIP, "wheel", "-v", "--no-deps", "--no-build-isolation", "--no-cache-dir", "-w", scratch / "dist",
+                source, env={**os.environ, "CC": "/bin/false"})
+    lines = [line.strip() for line in (built.stdout + built.stderr).splitlines()]
+    said = [line for line in lines if line.startswith("igrl:")]
+    assert said == ["igrl: the compiled kernels (world_service._kernel, agent_worker._tabular) were skipped, as they "
+                    "could not be built here (no working C compiler, or see its errors above); igrl will run its "
+                    "pure-Python fallback, several times slower"]
+    (wheel,) = (scratch / "dist").glob("igrl-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "world_service/engine.py" in names and not [n for n in names if n.endswith((".so", ".pyd"))]
