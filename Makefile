@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench clean
+.PHONY: run test equality bench clean
 
 # The install compiles the kernels (setup.py), so a change to their C sources reinstalls; the
 # pettingzoo and figures extras too, so that their tests run.
@@ -25,13 +25,41 @@ run: $(STAMP)
 	$(BIN)/igrl evaluate --params $(RUN)/params.npz --agents 8 --cubes 4 --seed 1000
 	$(BIN)/igrl evaluate --random --agents 8 --cubes 4 --seed 1000
 
+# The whole suite on this venv's Python and backend (the compiled kernels where they were built),
+# then the tests that hold the rules and the learners against the reference model and against
+# each other again on the numpy twins, then the twin-against-kernel tests on every other
+# supported Python found here (each in a venv of its own); it says which it ran.
+TWIN_TESTS := tests/world_service tests/agent_worker tests/orchestrator/test_reproducibility.py
+EQUALITY_TESTS := tests/world_service/test_kernel_twin.py tests/agent_worker/test_tabular_twin.py \
+	tests/world_service/test_engine_vs_reference.py
+OTHER_PYTHONS ?= 3.12 3.13
+# An interpreter of version V: pythonV where it runs (not a pyenv shim without that version
+# selected), else pyenv's own copy.
+find_python = for c in python$(1) $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/$(1).*/bin/python$(1) 2>/dev/null); do \
+	  $$c -c '' 2>/dev/null && { echo $$c; break; }; done
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+	@echo "== the rules and learners tests again, on the numpy twins (IGRL_PURE_PYTHON=1)"
+	IGRL_PURE_PYTHON=1 $(BIN)/python -m pytest -q $(TWIN_TESTS)
+	@for v in $(OTHER_PYTHONS); do \
+	  py=$$($(call find_python,$$v)); \
+	  if [ -n "$$py" ]; then \
+	    echo "== backend-equality tests on Python $$v ($$py)"; \
+	    $(MAKE) --no-print-directory equality PY=$$py V=$$v || exit 1; \
+	  else echo "== no Python $$v on this machine: the backend-equality tests did not run on it"; fi; \
+	done
+
+# The backend-equality tests on interpreter $(PY) (version $(V)), in a venv of its own.
+equality:
+	test -x .venv-$(V)/bin/python || $(PY) -m venv .venv-$(V)
+	.venv-$(V)/bin/python -m pip install --quiet -e '.[test]'
+	.venv-$(V)/bin/python -m pytest -q -p no:cacheprovider $(EQUALITY_TESTS)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_engine.py
 	$(BIN)/python bench/bench_lockstep.py
 	$(BIN)/python bench/bench_batched.py
+	$(BIN)/python bench/bench_backends.py
 
 clean:
-	rm -rf $(VENV) runs build world_service/*.so
+	rm -rf $(VENV) .venv-3.* runs build world_service/*.so agent_worker/*.so
