@@ -11,6 +11,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml Makefile setup.py world_service/_kernel.c agent_worker/_tabular.c protocol/draws.h protocol/buffers.h
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo,figures]'
+	@$(BIN)/igrl --version  # ends in "kernels: pure-python" where no C compiler could build them
 	touch $(STAMP)
 
 # The main job, as a real multi-process run over zenoh on loopback (a world service of 32

@@ -13,30 +13,19 @@ file is a change to both.
 from __future__ import annotations
 
 import math
-import operator
 
 import numpy as np
 
+from protocol import buffers
 from protocol.draws import extend, uniform
 
 FROZEN, OLPOMDP, UNIFORM = 0, 1, 2
 MAX_ACTIONS = 16
 CANCELLATION_BOUND = 1e6
 
-_INT_BITS, _SSIZE_BITS, _INT64_BITS = 32, 64, 64
-
-
 def _exp(x: np.ndarray) -> np.ndarray:
     """exp elementwise by math.exp, the libm exp the C calls (np.exp's SIMD exp differs in the last bit)."""
     return np.fromiter(map(math.exp, x.ravel().tolist()), np.float64, x.size).reshape(x.shape)
-
-
-def _integer(value, bits: int) -> int:
-    """An integer argument as the C takes it (through __index__, refused when it does not fit)."""
-    value = operator.index(value)
-    if not -(1 << (bits - 1)) <= value < 1 << (bits - 1):
-        raise OverflowError("int too big to convert")
-    return value
 
 
 def _real(value) -> float:
@@ -46,29 +35,6 @@ def _real(value) -> float:
     return float(value)
 
 
-def _view(obj, name: str, kind: str, size: int, n: int, writable: bool) -> np.ndarray:
-    """`obj` as igrl_get_view (protocol/buffers.h) takes it: a C-contiguous buffer of n items of `kind`
-    ('i' signed, 'u' unsigned, 'b' bool, 'f' double) and `size` bytes, or the same error; a flat view of it."""
-    if isinstance(obj, np.ndarray):
-        array = np.asarray(obj)
-    else:
-        try:
-            array = np.asarray(memoryview(obj))
-        except TypeError:
-            raise TypeError(f"a bytes-like object is required, not '{type(obj).__name__}'") from None
-    if not array.flags.c_contiguous:
-        raise ValueError("ndarray is not C-contiguous")
-    if writable and not array.flags.writeable:
-        raise ValueError("buffer source array is read-only")
-    dtype = array.dtype
-    if dtype.kind != kind or dtype.itemsize != size or array.size != n:
-        raise ValueError(f"{name}: expected {n} items of kind {kind}, size {size} "
-                         f"(got format {memoryview(array).format}, {array.nbytes} bytes)")
-    if not dtype.isnative:  # buffers.h skips the byte-order character: the C reads the bytes as native
-        array = array.view(dtype.newbyteorder("="))
-    return array.reshape(-1)
-
-
 class Tabular:
     """A tabular learner's state arrays, bound for act / observe / begin_try (the twin of the compiled one)."""
 
@@ -76,8 +42,8 @@ class Tabular:
 
     def __init__(self, mode, n, n_obs, n_actions, alpha, beta, scale, table, written, dirty, e, epoch, w,
                  powers, prefix, obs, actions, pi, last_grad) -> None:
-        mode = _integer(mode, _INT_BITS)
-        N, n_obs, n_act = (_integer(v, _SSIZE_BITS) for v in (n, n_obs, n_actions))
+        mode = buffers.integer(mode, buffers.INT_BITS)
+        N, n_obs, n_act = (buffers.integer(v, buffers.SSIZE_BITS) for v in (n, n_obs, n_actions))
         alpha, beta, scale = _real(alpha), _real(beta), _real(scale)
         self._ready = False
         if not FROZEN <= mode <= UNIFORM or N < 0 or n_obs < 1 or not 2 <= n_act <= MAX_ACTIONS:
@@ -88,18 +54,18 @@ class Tabular:
         L = len(powers)
         if L < 1:
             raise ValueError("powers: at least beta ** 0")
-        self._table = _view(table, "table", "f", 8, rows * width, True).reshape(rows, width)
-        self._written = _view(written, "written", "b", 1, state_rows, True)
-        self._dirty = _view(dirty, "dirty", "i", 8, state_rows, True)
-        self._e = _view(e, "e", "f", 8, N, True)
-        self._epoch = _view(epoch, "epoch", "i", 8, N, True)
-        self._w = _view(w, "w", "f", 8, N, True)
-        self._powers = _view(powers, "powers", "f", 8, L, True)
-        self._prefix = _view(prefix, "prefix", "u", 8, N, True)
-        self._obs = _view(obs, "obs", "i", 8, N, True)
-        self._actions = _view(actions, "actions", "i", 8, N, True)
-        self._pi = _view(pi, "pi", "f", 8, N * n_act, True).reshape(N, n_act)
-        self._last_grad = _view(last_grad, "last_grad", "f", 8, N * n_act, True).reshape(N, n_act)
+        self._table = buffers.view(table, "table", "f", 8, rows * width, True).reshape(rows, width)
+        self._written = buffers.view(written, "written", "b", 1, state_rows, True)
+        self._dirty = buffers.view(dirty, "dirty", "i", 8, state_rows, True)
+        self._e = buffers.view(e, "e", "f", 8, N, True)
+        self._epoch = buffers.view(epoch, "epoch", "i", 8, N, True)
+        self._w = buffers.view(w, "w", "f", 8, N, True)
+        self._powers = buffers.view(powers, "powers", "f", 8, L, True)
+        self._prefix = buffers.view(prefix, "prefix", "u", 8, N, True)
+        self._obs = buffers.view(obs, "obs", "i", 8, N, True)
+        self._actions = buffers.view(actions, "actions", "i", 8, N, True)
+        self._pi = buffers.view(pi, "pi", "f", 8, N * n_act, True).reshape(N, n_act)
+        self._last_grad = buffers.view(last_grad, "last_grad", "f", 8, N * n_act, True).reshape(N, n_act)
         self._mode, self._N, self._n_obs, self._n_act, self._L = mode, N, n_obs, n_act, L
         self._alpha, self._beta, self._scale = alpha, beta, scale
         self._learning = mode == OLPOMDP and beta > 0.0
@@ -109,10 +75,6 @@ class Tabular:
         self._dirty[:written_rows.size] = written_rows
         self._n_dirty = int(written_rows.size)
         self._ready = True
-
-    def _check_ready(self) -> None:
-        if not self._ready:
-            raise RuntimeError("this kernel is not set up: its initialisation failed or never ran")
 
     # ------------------------------------------------------------------ OLPOMDP epochs
 
@@ -141,9 +103,9 @@ class Tabular:
     def act(self, observations, tick, /) -> None:
         """Draw every agent's action into the bound `actions` array (and `pi`, `obs`); observations (N,) int64 in
         0..n_obs-1, refused before anything changes."""
-        self._check_ready()
-        tick = _integer(tick, _INT64_BITS)
-        observations = _view(observations, "observations", "i", 8, self._N, False)
+        buffers.check_ready(self._ready)
+        tick = buffers.integer(tick, buffers.INT64_BITS)
+        observations = buffers.view(observations, "observations", "i", 8, self._N, False)
         if self._N and observations.view(np.uint64).max() >= self._n_obs:
             raise ValueError(f"observations must lie in 0..{self._n_obs - 1}")
         self._obs[:] = observations
@@ -153,13 +115,13 @@ class Tabular:
         """act() on raw observations (N,) int64 in 0..len(reduced_of_raw)-1: each is reduced by the tables
         (agent_worker.symmetry), the action drawn in the turned frame (kept in `actions` for observe), and `out`
         (N,) int64 gets it turned back, (a' + k) mod n_actions."""
-        self._check_ready()
-        tick = _integer(tick, _INT64_BITS)
+        buffers.check_ready(self._ready)
+        tick = buffers.integer(tick, buffers.INT64_BITS)
         n_raw = len(reduced_of_raw)
-        raw = _view(raw, "raw", "i", 8, self._N, False)
-        reduced = _view(reduced_of_raw, "reduced_of_raw", "i", 8, n_raw, False)
-        turns = _view(turns_of_raw, "turns_of_raw", "i", 8, n_raw, False)
-        out = _view(out, "out", "i", 8, self._N, True)
+        raw = buffers.view(raw, "raw", "i", 8, self._N, False)
+        reduced = buffers.view(reduced_of_raw, "reduced_of_raw", "i", 8, n_raw, False)
+        turns = buffers.view(turns_of_raw, "turns_of_raw", "i", 8, n_raw, False)
+        out = buffers.view(out, "out", "i", 8, self._N, True)
         refusal = f"raw observations must lie in 0..{n_raw - 1}"
         if self._N and raw.view(np.uint64).max() >= n_raw:
             raise ValueError(refusal)
@@ -209,10 +171,10 @@ class Tabular:
     def observe(self, rewards, /) -> None:
         """r_{t+1} of every agent (N,) float64: OLPOMDP's trace and parameter update for the actions of the last
         act(); frozen and uniform tables do not learn."""
-        self._check_ready()
+        buffers.check_ready(self._ready)
         if self._mode != OLPOMDP:
             return
-        rewards = _view(rewards, "rewards", "f", 8, self._N, False)
+        rewards = buffers.view(rewards, "rewards", "f", 8, self._N, False)
         n, rows = self._n_act, self._row0 + self._obs
         g = (self._actions[:, None] == self._action_index).astype(np.float64) - self._pi
         self._last_grad[:] = g
@@ -234,8 +196,8 @@ class Tabular:
 
     def begin_try(self, tick, /) -> None:
         """A try starts: fold every written row into theta0 and zero the trace (z = 0)."""
-        self._check_ready()
-        tick = _integer(tick, _INT64_BITS)
+        buffers.check_ready(self._ready)
+        tick = buffers.integer(tick, buffers.INT64_BITS)
         if self._mode != OLPOMDP:
             return
         if self._beta > 0.0:

@@ -13,11 +13,9 @@ The conventions (cell values, draw streams, orders) are those of `_kernel.c` and
 
 from __future__ import annotations
 
-import operator
-
 import numpy as np
 
-from protocol import draws
+from protocol import buffers, draws
 from protocol.draws import Stream, extend
 
 EMPTY = -1
@@ -31,22 +29,6 @@ PLACE_CUBE, PLACE_AGENT = int(Stream.PLACE_CUBE), int(Stream.PLACE_AGENT)
 _N_STREAMS = len(Stream)
 _NO_ROOM = "no free cell left to place an object on"
 _FAR = np.iinfo(np.int64).max  # farther than any square distance, later than any rank
-_KINDS = {"i": "bhilq", "u": "BHILQ", "b": "?", "f": "d"}  # buffer formats, as protocol/buffers.h reads them
-
-
-def view(obj, name: str, kind: str, size: int, n: int, writable: bool) -> np.ndarray:
-    """A flat C-contiguous view of n items of a kind and size, or the ValueError of
-    protocol/buffers.h naming the argument."""
-    memory = memoryview(obj)
-    if writable and memory.readonly:
-        raise TypeError(f"{name}: the buffer is read-only")
-    if not memory.c_contiguous:
-        raise BufferError(f"{name}: the buffer is not C-contiguous")
-    fmt = memory.format.lstrip("<=@!>")
-    if memory.itemsize != size or len(fmt) != 1 or fmt not in _KINDS[kind] or memory.nbytes != n * size:
-        raise ValueError(f"{name}: expected {n} items of kind {kind}, size {size} "
-                         f"(got format {memory.format}, {memory.nbytes} bytes)")
-    return np.asarray(obj).reshape(-1)
 
 
 def _direction4(dx, dy):
@@ -71,11 +53,6 @@ def _sector8(dx, dy):
     return np.where((ax == 0) & (ay == 0), 0, np.where(near_axis, on_axis, between))
 
 
-def _int(value) -> int:
-    """An integer argument, as the compiled kernel takes it (anything with __index__)."""
-    return operator.index(value)
-
-
 def _mth_free(free: np.ndarray, m: np.ndarray) -> np.ndarray:
     """Per row of free (rows, cells) bool, the index of its m-th (from 0) True cell."""
     return np.argmax(np.cumsum(free, axis=1) > m[:, None], axis=1)
@@ -90,26 +67,26 @@ class Kernel:
                  agent_present, cube_colour, inner, blank, cell_x, cell_y, seeds, needs_both_colours,
                  fusion_reward, respawn_delay) -> None:
         self._ready = False
-        W, H = _int(width), _int(height)
+        W, H = buffers.integer(width, buffers.SSIZE_BITS), buffers.integer(height, buffers.SSIZE_BITS)
         if W < 3 or H < 3:
             raise ValueError(f"the grid is {W}x{H}; it must be at least 3x3")
         pw, n_cells = W + 2, (W + 2) * (H + 2)
-        B = view(seeds, "seeds", "u", 8, memoryview(seeds).nbytes // 8, False).size
+        B = memoryview(seeds).nbytes // 8
         A = memoryview(agent_colour).nbytes
         C = memoryview(cube_colour).nbytes
-        self._grid = view(grid, "grid", "i", 4, B * n_cells, True).reshape(B, n_cells)
-        self._ac = view(agent_cell, "agent_cell", "i", 8, B * A, True).reshape(B, A)
-        self._cc = view(cube_cell, "cube_cell", "i", 8, B * C, True).reshape(B, C)
-        self._left_tick = view(left_tick, "left_tick", "i", 8, B * C, True).reshape(B, C)
-        self._left_rank = view(left_rank, "left_rank", "i", 8, B * C, True).reshape(B, C)
-        self._agent_colour = view(agent_colour, "agent_colour", "i", 1, A, False)
-        self._present = view(agent_present, "agent_present", "b", 1, A, False)
-        self._cube_colour = view(cube_colour, "cube_colour", "i", 1, C, False)
-        self._inner = view(inner, "inner", "b", 1, n_cells, False)
-        self._blank = view(blank, "blank", "i", 4, n_cells, False)
-        self._cell_x = view(cell_x, "cell_x", "i", 8, n_cells, False)
-        self._cell_y = view(cell_y, "cell_y", "i", 8, n_cells, False)
-        seeds = view(seeds, "seeds", "u", 8, B, False)
+        self._grid = buffers.view(grid, "grid", "i", 4, B * n_cells, True).reshape(B, n_cells)
+        self._ac = buffers.view(agent_cell, "agent_cell", "i", 8, B * A, True).reshape(B, A)
+        self._cc = buffers.view(cube_cell, "cube_cell", "i", 8, B * C, True).reshape(B, C)
+        self._left_tick = buffers.view(left_tick, "left_tick", "i", 8, B * C, True).reshape(B, C)
+        self._left_rank = buffers.view(left_rank, "left_rank", "i", 8, B * C, True).reshape(B, C)
+        self._agent_colour = buffers.view(agent_colour, "agent_colour", "i", 1, A, False)
+        self._present = buffers.view(agent_present, "agent_present", "b", 1, A, False)
+        self._cube_colour = buffers.view(cube_colour, "cube_colour", "i", 1, C, False)
+        self._inner = buffers.view(inner, "inner", "b", 1, n_cells, False)
+        self._blank = buffers.view(blank, "blank", "i", 4, n_cells, False)
+        self._cell_x = buffers.view(cell_x, "cell_x", "i", 8, n_cells, False)
+        self._cell_y = buffers.view(cell_y, "cell_y", "i", 8, n_cells, False)
+        seeds = buffers.view(seeds, "seeds", "u", 8, B, False)
         for what, colours in (("agent", self._agent_colour), ("cube", self._cube_colour)):
             bad = np.flatnonzero((colours != 0) & (colours != 1))
             if bad.size:
@@ -118,7 +95,7 @@ class Kernel:
         self._steps = np.array([-pw, 1, pw, -1], dtype=np.int64)
         self._needs_both = bool(needs_both_colours)
         self._reward = float(fusion_reward)
-        self._delay = _int(respawn_delay)
+        self._delay = buffers.integer(respawn_delay, buffers.INT64_BITS)
         # key(seeds[b], stream) for every stream: the prefix of every draw of world b
         self._prefix = extend(draws.key(seeds)[:, None], np.arange(_N_STREAMS)[None, :])
         cells = np.arange(n_cells)
@@ -128,10 +105,6 @@ class Kernel:
         self._rows = np.arange(B)
         self._ready = True
 
-    def _check_ready(self) -> None:
-        if not self._ready:
-            raise RuntimeError("this kernel is not set up: its initialisation failed or never ran")
-
     def _tick_key(self, stream: int, tick: int) -> np.ndarray:
         """key(seed_b, stream, tick) of every world, (B,) uint64."""
         return extend(self._prefix[:, stream], tick)
@@ -140,12 +113,12 @@ class Kernel:
 
     def step(self, tick, actions, rewards, fusions) -> None:
         """One tick of spec section 2 in every world (see _kernel.c's step)."""
-        self._check_ready()
-        tick = _int(tick)
+        buffers.check_ready(self._ready)
+        tick = buffers.integer(tick, buffers.INT64_BITS)
         B, A = self.B, self.A
-        act = view(actions, "actions", "i", 8, B * A, False).reshape(B, A)
-        rw = view(rewards, "rewards", "f", 8, B * A, True).reshape(B, A)
-        fu = view(fusions, "fusions", "i", 8, B, True)
+        act = buffers.view(actions, "actions", "i", 8, B * A, False).reshape(B, A)
+        rw = buffers.view(rewards, "rewards", "f", 8, B * A, True).reshape(B, A)
+        fu = buffers.view(fusions, "fusions", "i", 8, B, True)
         if ((act < NO_ACTION) | (act > 3))[:, self._present].any():
             raise ValueError("actions must be 0 (N), 1 (E), 2 (S), 3 (W) or NO_ACTION (-1)")
         roster = np.flatnonzero(self._present)
@@ -281,8 +254,8 @@ class Kernel:
     def place(self, tick) -> None:
         """Spec 5's random placement in every world: cubes by id on the m-th empty inner cell
         (PLACE_CUBE), then present agents by id on the m-th empty cell (PLACE_AGENT)."""
-        self._check_ready()
-        tick = _int(tick)
+        buffers.check_ready(self._ready)
+        tick = buffers.integer(tick, buffers.INT64_BITS)
         agents = np.flatnonzero(self._present)
         if self.C > self._inner_cells.size or agents.size + self.C > self.W * self.H:
             raise ValueError(_NO_ROOM)
@@ -308,9 +281,9 @@ class Kernel:
         """The cell a joining agent `agent` takes in each world: the m-th empty cell,
         m = floor(u * empty cells), u from key(s, PLACE_AGENT, tick, agent); written to cells
         (B,) int64.  Nothing else changes."""
-        self._check_ready()
-        tick, agent = _int(tick), _int(agent)
-        out = view(cells, "cells", "i", 8, self.B, True)
+        buffers.check_ready(self._ready)
+        tick, agent = buffers.integer(tick, buffers.INT64_BITS), buffers.integer(agent, buffers.INT64_BITS)
+        out = buffers.view(cells, "cells", "i", 8, self.B, True)
         free = self._grid[:, self._on_grid] == EMPTY
         empty = free.sum(axis=1)
         if (empty == 0).any():
@@ -324,9 +297,9 @@ class Kernel:
     def perceive(self, out) -> None:
         """Every agent's perception (spec section 3) as its raw index, into out (B, A) int64;
         ABSENT (-1) for a slot not in the world."""
-        self._check_ready()
+        buffers.check_ready(self._ready)
         B, A = self.B, self.A
-        raw = view(out, "out", "i", 8, B * A, True).reshape(B, A)
+        raw = buffers.view(out, "out", "i", 8, B * A, True).reshape(B, A)
         raw[:] = ABSENT
         agents = np.flatnonzero(self._present)
         if agents.size == 0:
