@@ -44,7 +44,8 @@ class OptionalBuildExt(build_ext):
         if self.skipped:
             print(f"igrl: the compiled kernels ({', '.join(self.skipped)}) were skipped, as they could not be "
                   "built here (no working C compiler, or see its errors above); igrl will run its pure-Python "
-                  "fallback, several times slower", file=sys.stderr, flush=True)
+                  "fallback: the same results, 8 to 50 times slower (bench/bench_backends.py)",
+                  file=sys.stderr, flush=True)
 
     def build_extension(self, ext: Extension) -> None:
         try:

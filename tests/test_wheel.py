@@ -123,7 +123,7 @@ def test_without_a_compiler_the_build_leaves_the_kernels_out_and_says_so(scratch
     said = [line for line in lines if line.startswith("igrl:")]
     assert said == ["igrl: the compiled kernels (world_service._kernel, agent_worker._tabular) were skipped, as they "
                     "could not be built here (no working C compiler, or see its errors above); igrl will run its "
-                    "pure-Python fallback, several times slower"]
+                    "pure-Python fallback: the same results, 8 to 50 times slower (bench/bench_backends.py)"]
     (wheel,) = (scratch / "dist").glob("igrl-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert "world_service/engine.py" in names and not [n for n in names if n.endswith((".so", ".pyd"))]
