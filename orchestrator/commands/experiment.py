@@ -24,10 +24,28 @@ from ..runtime import in_process
 from .common import emit
 
 NAMES = ("table2", "fig2", "fig3", "fig4", "tune", "replot")
+ABOUT = """experiments (budgets per seed; times measured on a 2-core machine, one core, docs/results.md):
+  table2  Table 2: the 25 cells of 2-20 agents and 2-10 cubes on 10x10, each measured fixed over 100
+          series of 1000 ticks, four ways: the 2a2c pairs of the curriculum (32 per seed), random
+          agents, a hand-written policy, and policies learned further in each group (1,600,000
+          agent-ticks per world, 8 worlds).  1 seed 243 s, 10 seeds 2,421 s.
+  fig2    Figure 2: 2 agents, 2 cubes: the paper curriculum then 140,000 ticks on 8x8, against
+          learning on 8x8 from scratch for as many ticks; curves of efficiency.  10 seeds 112 s.
+  fig3    Figure 3: groups (2a2c, 4a4c, 8a4c, 8a8c, 16a8c, 20a10c) learning from scratch on 10x10,
+          100,000 ticks each, 16 worlds.  10 seeds 421 s.
+  fig4    Figure 4: the same groups from scratch and from copies of learned 2a2c policies.
+          10 seeds 1,016 s.
+  tune    OLPOMDP's alpha x beta grid (--alphas, --betas): 2a2c through the curriculum, measured
+          fixed in the Table 2 setting.  15 points, 3 seeds 241 s.
+  replot  draw the figures of an existing --out folder again.
+--quick runs each in seconds with small budgets: a smoke test, its numbers not comparable with the
+paper's."""
 
 
 def add_parsers(sub, formatter) -> None:
-    p = sub.add_parser("experiment", formatter_class=formatter, help="the paper's experiments, with figures")
+    keeps_epilog = type("Formatter", (argparse.RawDescriptionHelpFormatter, formatter), {})  # ABOUT as written
+    p = sub.add_parser("experiment", formatter_class=keeps_epilog, epilog=ABOUT,
+                       help="the paper's experiments, with figures")
     p.add_argument("name", choices=NAMES, help="which experiment (replot: draw the figures of --out again)")
     p.add_argument("--seeds", default="1", help="seeds: a list (1,2,3) or a range (1-10); one replication each")
     p.add_argument("--quick", action="store_true", help="small budgets: runs in under a minute (a smoke test)")

@@ -244,6 +244,17 @@ def test_help_shows_every_default():
     assert "(default: 0)" in train and "(default 32)" in train
 
 
+def test_experiment_help_says_what_each_experiment_does_its_budget_and_time():
+    from orchestrator.cli import build_parser
+    from orchestrator.commands.experiment import NAMES
+
+    text = build_parser()._subparsers._group_actions[0].choices["experiment"].format_help()
+    about = text[text.index("experiments (budgets per seed"):]
+    for name in NAMES:
+        assert f"\n  {name}  " in about, name
+    assert about.count(" s.") == 5 and "not comparable with the" in about  # a time for each but replot; --quick
+
+
 def test_an_option_named_like_the_dispatch_does_not_replace_it(monkeypatch):
     """igrl world --run RUN and igrl worker --run RUN: the run id is not taken for the command."""
     from orchestrator import cli
