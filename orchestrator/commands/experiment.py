@@ -157,6 +157,8 @@ def summary(result: dict) -> str:
     """The results as text tables beside the paper's numbers."""
     kind = result["experiment"]
     lines = [f"{kind}, seeds {result['seeds']}, {result['seconds']} s", ""]
+    if result.get("quick"):
+        lines[1:1] = ["--quick: small budgets, a smoke test; these numbers are not comparable with the paper's", ""]
     if kind == "table2":
         for grid in ("fixed-2a2c", "random", "heuristic", "learned-in-group"):
             cells = {(c["agents"], c["cubes"]): c for c in result["cells"] if c["grid"] == grid}
@@ -174,6 +176,7 @@ def summary(result: dict) -> str:
     else:
         for label in dict.fromkeys(p["curve"] for p in result["points"]):
             points = [p for p in result["points"] if p["curve"] == label]
-            shown = points[:: max(1, len(points) // 8)] + ([points[-1]] if len(points) > 1 else [])
+            shown = points[:: max(1, len(points) // 8)]
+            shown += [points[-1]] if shown[-1] is not points[-1] else []  # the last point, once
             lines.append(f"{label}: " + ", ".join(f"{p['tick']}: {_interval(p)}" for p in shown))
     return "\n".join(lines).rstrip()

@@ -74,3 +74,24 @@ def test_without_matplotlib_the_numbers_are_written_and_the_way_to_figures_is_sa
     replot = subprocess.run([str(IGRL), "experiment", "replot", "--out", str(tmp_path)], capture_output=True,
                             text=True)
     assert replot.returncode == 0 and (tmp_path / "tune.png").exists()
+
+
+def curve_result(n_points: int, quick: bool) -> dict:
+    points = [{"curve": "raw", "tick": 1000 * (i + 1), "mean": float(i), "ci95": None} for i in range(n_points)]
+    return {"experiment": "fig2", "seeds": [1], "seconds": 1.0, "quick": quick, "points": points}
+
+
+@pytest.mark.parametrize("n_points", [1, 2, 9, 16, 17])
+def test_a_curve_summary_shows_its_last_point_once(n_points):
+    from orchestrator.commands.experiment import summary
+
+    (line,) = [x for x in summary(curve_result(n_points, False)).splitlines() if x.startswith("raw: ")]
+    ticks = [part.split(":")[0] for part in line[len("raw: "):].split(", ")]
+    assert len(ticks) == len(set(ticks)) and ticks[-1] == str(1000 * n_points)
+
+
+def test_quick_results_say_they_are_not_comparable_with_the_papers():
+    from orchestrator.commands.experiment import summary
+
+    assert "not comparable with the paper's" in summary(curve_result(3, True))
+    assert "not comparable" not in summary(curve_result(3, False))
