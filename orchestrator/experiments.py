@@ -128,10 +128,11 @@ def measure(seed: int, scale: Scale, agents: int, cubes: int, tables: PolicyTabl
 
 
 def over_seeds(values: list[Interval]) -> dict:
-    """Mean and interval over seeds; with one seed, that seed's own interval (over replicas)."""
+    """Mean and interval over seeds; with one seed, that seed's own interval (over replicas),
+    `n` the samples of the interval either way."""
     interval = values[0] if len(values) == 1 else mean_interval([v.mean for v in values])
     ci = None if interval.low is None else [interval.low, interval.high]
-    return {"mean": float(np.mean([v.mean for v in values])), "ci95": ci, "n": len(values),
+    return {"mean": float(np.mean([v.mean for v in values])), "ci95": ci, "n": interval.n,
             "per_seed": [v.mean for v in values]}
 
 

@@ -117,3 +117,14 @@ def test_a_short_curriculum_learns_to_beat_random_play_by_far():
     random = fusions_per_try(None, one_step_back)
     trained = fusions_per_try(learned.tables, one_step_back)
     assert random < 0.1 and trained > 0.8 and trained > 10 * random, (random, trained)
+
+
+def test_an_experiments_n_counts_the_samples_of_its_interval():
+    """docs/cli.md, experiment JSON: `n` is the seeds, or with one seed that seed's learned replicas."""
+    from orchestrator.experiments import over_seeds
+    from orchestrator.stats import Interval
+
+    one = over_seeds([Interval(10.0, 8.0, 12.0, 32)])
+    assert one["n"] == 32 and one["ci95"] == [8.0, 12.0]
+    three = over_seeds([Interval(10.0, 8.0, 12.0, 32), Interval(11.0, 9.0, 13.0, 32), Interval(12.0, 9.0, 15.0, 32)])
+    assert three["n"] == 3 and three["per_seed"] == [10.0, 11.0, 12.0]
