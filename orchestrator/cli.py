@@ -51,6 +51,15 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def parse_args(self, args=None, namespace=None):
+        """Arguments no parser knew are refused by the subcommand's parser, which names itself."""
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:
+            command = getattr(namespace, "command", None)
+            subparsers = self._subparsers._group_actions[0].choices if self._subparsers else {}
+            (subparsers.get(command) or self).error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="igrl", formatter_class=_Formatter,
