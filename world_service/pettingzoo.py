@@ -20,6 +20,9 @@ MultiDiscrete([4, 8, 8, 2, 2]) in the order oa, cy, cb, ny, nb.  The reward of a
 the engine's (fusion_reward for each agent of a fusion, else 0).  Nothing terminates; every
 agent is truncated after max_ticks ticks.
 
+render(): "ansi", the map text; "human", the same printed; "rgb_array", a picture of the grid
+(`world_service.picture`), (height * cell_pixels, width * cell_pixels, 3) uint8 at every step.
+
 Seeds: reset(seed=S) plays world 0 of run seed S (world seed protocol.seeds.world_seed(S, 0)),
 each later reset() without a seed the next world of that run (world_seed(S, k) for the k-th
 episode since the seeded reset); an environment never seeded plays run seed 0.  Each episode
@@ -47,6 +50,7 @@ from protocol.seeds import check_seed, world_seed
 from .engine import CubeWorld
 from .maps import WorldMap, parse_map, render_map
 from .perception import perceive
+from .picture import MIN_CELL, rgb_image
 from .rules import COLOUR_NAMES, Rules, alternating_colours, fits
 
 __all__ = ["CubeWorldEnv", "env", "parallel_env", "OBSERVATIONS", "PARTS_NVEC"]
@@ -60,7 +64,8 @@ STATE_EMPTY, STATE_AGENT, STATE_CUBE = 0, 1, 3  # + colour (0 yellow, 1 blue)
 class CubeWorldEnv(ParallelEnv):
     """One cube world under PettingZoo's ParallelEnv API; see the module docstring."""
 
-    metadata = {"name": "cube_world_v0", "render_modes": ["ansi", "human"], "is_parallelizable": True}
+    metadata = {"name": "cube_world_v0", "render_modes": ["ansi", "human", "rgb_array"], "render_fps": 10,
+                "is_parallelizable": True}
 
     def __init__(
         self,
@@ -72,6 +77,7 @@ class CubeWorldEnv(ParallelEnv):
         max_ticks: int = 1000,
         observation: str = "raw",
         render_mode: str | None = None,
+        cell_pixels: int = 16,
         **rules,
     ) -> None:
         """Without a map: a `width` x `height` grid (default 10 x 10) with `agents` agents and
@@ -79,6 +85,7 @@ class CubeWorldEnv(ParallelEnv):
         placed at random at every reset.  With a map (text, a file, or a parsed WorldMap) every
         episode starts from it, and the map decides the size and the roster: `width`, `height`,
         `agents` and `cubes` may then be left out, and are refused if they disagree with it.
+        `cell_pixels` is the side of a cell in "rgb_array" pictures (at least 8).
         Any other keyword is a rule option (`world_service.rules.Rules`: fusion_reward,
         respawn_delay, fusion_needs_both_agent_colours)."""
         self.start = _load(map)
@@ -91,8 +98,11 @@ class CubeWorldEnv(ParallelEnv):
         if observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}; got {observation!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None, 'ansi' or 'human'; got {render_mode!r}")
+            raise ValueError(f"render_mode must be None, 'ansi', 'human' or 'rgb_array'; got {render_mode!r}")
+        if cell_pixels < MIN_CELL:
+            raise ValueError(f"cell_pixels must be at least {MIN_CELL}, got {cell_pixels}")
         self.max_ticks, self.observation, self.render_mode = max_ticks, observation, render_mode
+        self.cell_pixels = cell_pixels
         self.rules = Rules.from_dict(rules)
         self.possible_agents = [f"{COLOUR_NAMES[c]}_{i}" for i, c in enumerate(self.agent_colours)]
         self.agents: list[str] = []
@@ -176,12 +186,15 @@ class CubeWorldEnv(ParallelEnv):
 
     # ------------------------------------------------------------ views
 
-    def render(self) -> str | None:
-        """The map text of the current state ("ansi"), or printed ("human")."""
+    def render(self) -> str | np.ndarray | None:
+        """The map text of the current state ("ansi"), printed ("human"), or its picture ("rgb_array")."""
         if self.render_mode is None:
             gymnasium.logger.warn("You are calling render method without specifying any render mode.")
             return None
-        text = render_map(self._running().snapshot(0))
+        snapshot = self._running().snapshot(0)
+        if self.render_mode == "rgb_array":
+            return rgb_image(snapshot, self.cell_pixels)
+        text = render_map(snapshot)
         if self.render_mode == "human":
             print(text, end="", flush=True)
             return None

@@ -28,6 +28,7 @@ from protocol.observations import parts  # noqa: E402
 from protocol.seeds import world_seed, world_seeds  # noqa: E402
 from world_service.maps import MapError, parse_map, render_map  # noqa: E402
 from world_service.pettingzoo import OBSERVATIONS, CubeWorldEnv, env, parallel_env  # noqa: E402
+from world_service.picture import BACKGROUND, COLOURS  # noqa: E402
 from world_service.rules import Rules  # noqa: E402
 
 NEAR_FUSION = """
@@ -97,7 +98,9 @@ def test_aec_seed(config):
 
 @pytest.mark.parametrize("config", [{}, {"map": NEAR_FUSION}])
 def test_render(config, capsys):
-    no_warnings(render_test, functools.partial(env, **config))
+    assert "rgb_array" in CubeWorldEnv.metadata["render_modes"]  # so render_test checks the pictures too
+    shape = (7 * 16, 7 * 16, 3) if config else (10 * 16, 10 * 16, 3)
+    no_warnings(render_test, functools.partial(env, **config), {"rgb_array": lambda image: image.shape == shape})
     assert capsys.readouterr().out.count("\n") >= 5 * 7  # "human" printed five maps
 
 
@@ -198,6 +201,49 @@ def test_render_and_state_are_the_map():
         assert quiet.render() is None
 
 
+def centre(image, x, y, cell=16):
+    """The colour of the centre pixel of cell (x, y)."""
+    return tuple(int(v) for v in image[y * cell + cell // 2, x * cell + cell // 2])
+
+
+def test_rgb_array_is_a_picture_of_the_grid():
+    environment = parallel_env(map=NEAR_FUSION, render_mode="rgb_array", cell_pixels=20)
+    environment.reset(seed=0)
+    image = environment.render()
+    assert image.shape == (7 * 20, 7 * 20, 3) and image.dtype == np.uint8
+    yellow, blue = COLOURS
+    # Row 1 is .YybB..: agents and cubes in their colours, empty cells the background.
+    assert [centre(image, x, 1, 20) for x in range(6)] == [BACKGROUND, yellow, yellow, blue, blue, BACKGROUND]
+    # An agent is a disc, a cube a smaller square: 5 pixels right of the centre only the agent has colour.
+    assert tuple(image[30, 35]) == yellow and tuple(image[30, 55]) == BACKGROUND
+    environment.step({"yellow_0": 1, "blue_1": 3, "blue_2": 1, "yellow_3": 3})  # both pairs fuse
+    after = environment.render()
+    assert after.shape == image.shape and not np.array_equal(after, image)
+    assert centre(after, 2, 1, 20) == BACKGROUND  # the fused cubes left (seed 0 puts them back elsewhere)
+
+
+def test_rgb_array_frames_follow_the_state_and_keep_their_shape():
+    """Every frame of an episode, across resets and respawns, is the same shape (a video's frames),
+    and each cell's centre is the colour of what state() has there."""
+    environment = parallel_env(agents=6, cubes=4, width=9, height=6, max_ticks=40, respawn_delay=3,
+                               render_mode="rgb_array")
+    assert environment.metadata["render_fps"] > 0  # what video recorders read
+    draws = np.random.default_rng(1)
+    expected = [BACKGROUND, *COLOURS, *COLOURS]  # state codes 0 empty, 1/2 agents, 3/4 cubes
+    frames = []
+    for seed in (5, None):
+        environment.reset(seed=seed)
+        frames.append(environment.render())
+        while environment.agents:
+            environment.step({a: int(draws.integers(4)) for a in environment.agents})
+            frames.append(image := environment.render())
+            state = environment.state()
+            assert [[centre(image, x, y) for x in range(9)] for y in range(6)] == \
+                [[expected[code] for code in row] for row in state]
+    assert {(f.shape, f.dtype) for f in frames} == {((6 * 16, 9 * 16, 3), np.dtype(np.uint8))}
+    assert len({f.tobytes() for f in frames}) > 40  # things moved
+
+
 def test_a_map_is_text_a_file_or_a_world_map(tmp_path):
     (tmp_path / "start.map").write_text(NEAR_FUSION)
     for start in (NEAR_FUSION, tmp_path / "start.map", parse_map(NEAR_FUSION)):
@@ -217,7 +263,9 @@ def test_bad_options_and_actions_are_refused():
     with pytest.raises(ValueError, match="observation"):
         parallel_env(observation="pixels")
     with pytest.raises(ValueError, match="render_mode"):
-        parallel_env(render_mode="rgb_array")
+        parallel_env(render_mode="rgb_array_list")
+    with pytest.raises(ValueError, match="cell_pixels must be at least 8"):
+        parallel_env(cell_pixels=4)
     with pytest.raises(ValueError, match="seed"):
         parallel_env().reset(seed=-1)
     environment = parallel_env()

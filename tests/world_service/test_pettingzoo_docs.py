@@ -30,3 +30,19 @@ def test_the_trainer_example_runs():
 
 def test_the_readme_shows_the_example():
     assert python_blocks(ROOT / "docs" / "pettingzoo.md")[0] in python_blocks(ROOT / "README.md")
+
+
+def test_the_video_example_makes_frames_of_one_shape():
+    """The video example runs as written but for moviepy, which is not installed here: its
+    save_video is replaced by one that keeps the frames."""
+    from world_service.pettingzoo import parallel_env
+
+    saved = []
+    namespace = {"parallel_env": parallel_env,
+                 "save_video": lambda frames, folder, fps: saved.append((frames, folder, fps))}
+    video = python_blocks(ROOT / "docs" / "pettingzoo.md")[2]
+    import_line = "from gymnasium.utils.save_video import save_video\n"
+    assert import_line in video
+    exec(video.replace(import_line, ""), namespace)
+    [(frames, folder, fps)] = saved
+    assert len(frames) == 201 and {frame.shape for frame in frames} == {(160, 160, 3)} and fps == 10
