@@ -4,11 +4,14 @@ into a run that is going) and `igrl watch` (a run live in the terminal)."""
 from __future__ import annotations
 
 import argparse
+import os
 import queue
 import sys
 import tempfile
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -47,6 +50,10 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--connect", type=endpoint, action="append", metavar="ENDPOINT",
                    help=f"the world's endpoint (default {DEFAULT_ENDPOINT})")
     p.add_argument("--grid", action="store_true", help="also show the grid (switches the world's view stream on)")
+    p.add_argument("--color", choices=("auto", "always", "never"), default="auto",
+                   help="colour the grid's agents and cubes: auto when standard output is a terminal and NO_COLOR "
+                        "is not set")
+    p.add_argument("--no-color", dest="color", action="store_const", const="never", help="the same as --color never")
     p.add_argument("--seconds", type=float_in(0.1, 1e7), default=None, help="stop after this long (default: Ctrl-C)")
     p.add_argument("--once", action="store_true", help="print the next metrics and exit")
     p.set_defaults(handler=watch)
@@ -95,6 +102,7 @@ def watch(args: argparse.Namespace) -> int:
             _control(session, keys, "view", on=True)
         due = None if args.seconds is None else time.monotonic() + args.seconds
         grid, shown = "", 0.0
+        paint = wants_colour(args.color, sys.stdout, os.environ)
         try:
             while due is None or time.monotonic() < due:
                 try:
@@ -103,7 +111,7 @@ def watch(args: argparse.Namespace) -> int:
                     continue
                 message = m.decode(sample.payload.to_bytes(), m.Metrics, m.Event, m.View)
                 if isinstance(message, m.View):
-                    grid = message.map
+                    grid = coloured(message.map) if paint else message.map
                     if time.monotonic() - shown > 0.2:
                         sys.stdout.write("\033[H\033[J" + grid if sys.stdout.isatty() else grid + "\n")
                         shown = time.monotonic()
@@ -126,6 +134,23 @@ def watch(args: argparse.Namespace) -> int:
             for s in subscriptions:
                 s.undeclare()
     return 0
+
+
+# The grid's letters on a terminal: agents on a background of their colour, cubes in their colour.
+ANSI_CELLS = str.maketrans({"Y": "\033[1;30;43mY\033[0m", "B": "\033[1;97;44mB\033[0m",
+                            "y": "\033[1;33my\033[0m", "b": "\033[1;94mb\033[0m"})
+
+
+def wants_colour(choice: str, stream: TextIO, environ: Mapping[str, str]) -> bool:
+    """--color always or never, or auto: colour on a terminal unless NO_COLOR is set (https://no-color.org)."""
+    if choice != "auto":
+        return choice == "always"
+    return stream.isatty() and not environ.get("NO_COLOR")
+
+
+def coloured(grid: str) -> str:
+    """A map text with ANSI colours around its agents and cubes; the letters stay."""
+    return grid.translate(ANSI_CELLS)
 
 
 def _await_world(session, keys: Keys, endpoints: list[str], timeout: float = 5.0) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -214,6 +215,12 @@ def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
                           capture_output=True, text=True, timeout=60)
     rows = [line for line in grid.stdout.splitlines() if len(line) == 5 and set(line) <= set(".YByb")]
     assert len(rows) >= 4 and any("Y" in r for r in rows), grid.stdout
+    assert "\033" not in grid.stdout  # not a terminal: plain letters
+    painted = subprocess.run([igrl, "watch", run, "--connect", endpoint, "--grid", "--seconds", "3", "--color",
+                              "always"], capture_output=True, text=True, timeout=60)
+    assert "\033[1;30;43mY\033[0m" in painted.stdout, painted.stdout  # the yellow agent on a yellow background
+    plain = re.sub(r"\033\[[0-9;]*m", "", painted.stdout).splitlines()
+    assert sum(len(line) == 5 and set(line) <= set(".YByb") for line in plain) >= 4
     watcher.control("shutdown")
 
 
