@@ -52,7 +52,7 @@ def copy_of_checkout(to: Path) -> Path:
     """The working tree, what the source install runs, less what builds and runs leave: a build
     of its own, which leaves no build/ in the checkout."""
     shutil.copytree(CHECKOUT, to, ignore=shutil.ignore_patterns(
-        ".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache", "*.so"))
+        ".git", ".venv*", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache", "*.so"))
     return to
 
 
@@ -64,6 +64,9 @@ def installed(tmp_path_factory):
         source = copy_of_checkout(tmp / "source")
         run(*PIP, "wheel", "--no-deps", "--no-build-isolation", "--no-cache-dir", "-w", tmp / "dist", source)
         (wheel,) = (tmp / "dist").glob("igrl-*.whl")
+        if not [n for n in zipfile.ZipFile(wheel).namelist() if n.endswith((".so", ".pyd"))]:
+            pytest.skip("no C compiler could build the kernels here, so the wheel holds none (the build without a "
+                        "compiler is tested below)")
 
         environment = tmp / "venv"
         venv.create(environment, with_pip=False)
