@@ -108,6 +108,7 @@ class Worker:
         self.batch = len(self.seeds)
         params = None if config.params is None else tables_for_worlds(config.params, self.batch)
         self.step = AgentStep(make_learner(config.learner, self.batch, self.seeds, self.agent, params))
+        self.origin = self.step.learner.get_params()  # the tables it joined with (policy_get origin)
         self._raw, self._reward = np.zeros(1, dtype=np.int64), np.zeros(1)  # a world of one: reused
         self._ticks = (m.Tick, m.Stop) if self.batch == 1 else (m.Ticks, m.Stop)  # the world's form, as it takes ours
         s, agent = session, self.agent
@@ -199,7 +200,7 @@ class Worker:
                     self.lineage = dict(request.lineage)
                     answer: m.Message = m.Done("policy_set", {"agent": self.agent})
                 else:
-                    answer = self.policy(request.world)
+                    answer = self.policy(request.world, request.origin)
         except (m.ProtocolError, ValueError) as error:
             answer = m.Failed(str(error))
         with query:
@@ -224,8 +225,8 @@ class Worker:
             current[world] = theta[0]
             learner.set_params(current)
 
-    def policy(self, world: int | None = None) -> m.Policy:
-        theta = self.step.learner.get_params()
+    def policy(self, world: int | None = None, origin: bool = False) -> m.Policy:
+        theta = self.origin if origin else self.step.learner.get_params()
         if world is not None:
             theta = theta[world:world + 1]
         learner = self.step.learner

@@ -358,10 +358,13 @@ class PolicyGet(Message):
     TYPE: ClassVar[str] = "policy_get"
     world: int | None = None
     """One world's table, or every world's (None)."""
+    origin: bool = False
+    """The tables the agent joined with, instead of its current ones (what a replay starts it from)."""
 
     @classmethod
     def read(cls, d):
-        return cls(optional_int_field(d, "world", 0, MAX_BATCH - 1))
+        return cls(optional_int_field(d, "world", 0, MAX_BATCH - 1),
+                   bool_field(d, "origin") if "origin" in d else False)
 
 
 @dataclass(slots=True)
@@ -424,7 +427,7 @@ def policy_bytes(theta: np.ndarray) -> bytes:
     return np.ascontiguousarray(theta, dtype="<f8").tobytes()
 
 
-CONTROL_OPS = ("configure", "try", "flush", "status", "remove", "view", "shutdown")
+CONTROL_OPS = ("configure", "try", "flush", "status", "remove", "expect", "view", "shutdown")
 
 
 @dataclass(slots=True)

@@ -68,9 +68,15 @@ class Admission:
         first = min(waiting, key=lambda a: a.id, default=None)
         return first if first is not None and first.id == slots else None
 
-    def next_to_attach(self, slots: int) -> Agent | None:
+    def next_to_attach(self, slots: int, expected: set[str] | None = None) -> Agent | None:
+        """The next agent to attach: the first waiting one, once ready; with `expected` (labels),
+        only while an expected agent is waiting, at or behind it (ids attach in order)."""
         agent = self._first_waiting(slots)
-        return agent if agent is not None and agent.ready else None
+        if agent is None or not agent.ready:
+            return None
+        if expected is not None and not any(a.label in expected for a in self.agents.values() if not a.attached):
+            return None
+        return agent
 
     def next_expired(self, slots: int, now: float) -> Agent | None:
         agent = self._first_waiting(slots)

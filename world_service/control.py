@@ -50,7 +50,7 @@ def try_(world: WorldService, args: dict) -> dict:
     missed = world.missed
     fusions = world.play_try(ticks, start, place)
     return {"fusions": fusions.astype("<u4").tobytes(), "ticks": len(fusions), "tick": world.engine.tick,
-            "missed": world.missed - missed}
+            "missed": world.missed - missed, "agents": [a.id for a in world.attached()]}
 
 
 def flush(world: WorldService, args: dict) -> dict:
@@ -76,6 +76,16 @@ def remove(world: WorldService, args: dict) -> dict:
     return {}
 
 
+def expect(world: WorldService, args: dict) -> dict:
+    """The orchestrator is starting a worker with this label: attach it as soon as it is ready
+    (orchestrated worlds attach others only at a try's start)."""
+    if len(world.expected) >= 64:
+        raise _refuse("64 workers are expected already")
+    world.expected.add(m.str_field(args, "label", 256))
+    world.admit()
+    return {}
+
+
 def view(world: WorldService, args: dict) -> dict:
     world.view = m.bool_field(args, "on") if "on" in args else True
     return {"on": world.view}
@@ -87,7 +97,7 @@ def shutdown(world: WorldService, args: dict) -> dict:
 
 
 OPS: dict[str, Callable[[WorldService, dict], dict]] = {
-    "configure": configure, "try": try_, "flush": flush, "status": status, "remove": remove, "view": view,
-    "shutdown": shutdown,
+    "configure": configure, "try": try_, "flush": flush, "status": status, "remove": remove, "expect": expect,
+    "view": view, "shutdown": shutdown,
 }
 assert set(OPS) == set(m.CONTROL_OPS)

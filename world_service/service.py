@@ -73,7 +73,9 @@ class WorldConfig:
     view: bool = False
     """Publish the whole grid on world/view after every tick."""
     orchestrated: bool = False
-    """Shut down when the orchestrator's liveliness token, once seen, is gone (igrl run)."""
+    """Shut down when the orchestrator's liveliness token, once seen, is gone (igrl run); and
+    attach agents only where the run can replay it: at the start of a try, or those the
+    orchestrator said it is starting (control `expect`) with any waiting ahead of them."""
     metrics_every: float = 1.0
 
 
@@ -95,6 +97,7 @@ class WorldService:
         self._deferred: list = []  # control queries that arrived during a try
         self._stopped: list[int] = []  # agents sent `stop` at shutdown
         self._leaving: dict[int, tuple[str, str]] = {}  # agents out at the next tick boundary
+        self.expected: set[str] = set()  # labels of the workers the orchestrator is starting (control expect)
         self._awaiting: dict = {}  # the answers being collected, agent id -> WAIT, ACK or the answer
         self._playing = False
         self._window: list[int] = []
@@ -198,16 +201,23 @@ class WorldService:
             return
         if str(sample.kind).endswith("PUT"):
             agent.ready = True
-            if not self._playing:
-                self._boundary()
+            self.admit()
         else:
             self.remove(agent, "left", "its worker is gone")
 
-    def _attach_ready(self) -> None:
-        """Attach welcomed agents whose worker is ready, in id order (ids are engine slots)."""
-        while (agent := self.admission.next_to_attach(self.engine.n_agents)) is not None:
+    def admit(self) -> None:
+        """Between tries, attach whoever may attach now."""
+        if not self._playing:
+            self._boundary()
+
+    def _attach_ready(self, try_start: bool = False) -> None:
+        """Attach welcomed agents whose worker is ready, in id order (ids are engine slots).
+        Orchestrated, others than those expected only at a try's start (docs/runtime.md)."""
+        expected = self.expected if self.config.orchestrated and not try_start else None
+        while (agent := self.admission.next_to_attach(self.engine.n_agents, expected)) is not None:
             self.core.add_agent(agent.colour)  # its first tick begins a try
             self.admission.attach(agent)
+            self.expected.discard(agent.label)
             agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
             self._event("attached", agent)
 
@@ -218,6 +228,7 @@ class WorldService:
             self.core.remove_agent(agent.id)
             self.admission.forget(agent)
             log.warning("agent %d never got ready; its id is given up", agent.id)
+            self._event("expired", agent, "its worker never got ready")
 
     def remove(self, agent: Agent, kind: str, reason: str) -> None:
         """The agent is out: its cell is freed now, or at the next tick boundary while a tick is played."""
@@ -309,7 +320,7 @@ class WorldService:
     def play_try(self, ticks: int, start, place: bool = True) -> np.ndarray:
         """A try of `ticks` ticks from a map (None: random placement), or, without `place`, more
         ticks of the current one; fusions per tick and world."""
-        self._boundary()
+        self._boundary(try_start=True)
         self._playing = True
         try:
             if place:  # agents may have joined or left by hand (igrl attach): a map places those it has
@@ -324,7 +335,7 @@ class WorldService:
             self._playing = False
             self._boundary()
 
-    def _boundary(self) -> None:
+    def _boundary(self, try_start: bool = False) -> None:
         """Between ticks: agents that left go, agents that are ready come in."""
         if self._leaving:
             for agent_id, (kind, reason) in list(self._leaving.items()):
@@ -333,7 +344,7 @@ class WorldService:
             self._leaving.clear()
         if self.admission.pending:  # welcomed agents not attached yet
             self._expire_pending()
-            self._attach_ready()
+            self._attach_ready(try_start)
 
     def _tick(self) -> np.ndarray:
         self._boundary()
