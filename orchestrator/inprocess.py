@@ -31,6 +31,7 @@ class InProcessRuntime:
         self.rules = rules
         self.core: Lockstep | None = None
         self.steps: dict[int, AgentStep] = {}
+        self.learners: dict[int, LearnerSpec] = {}
         self.lineage: dict[int, dict] = {}
 
     @property
@@ -65,8 +66,12 @@ class InProcessRuntime:
         step = AgentStep(make_learner(learner, self.batch, self.seeds, agent, params))
         core.add_agent(colour)
         self.steps[agent] = step
+        self.learners[agent] = learner
         self.lineage[agent] = dict(lineage or {})
         return agent
+
+    def learner_of(self, agent: int) -> LearnerSpec:
+        return self.learners[agent]
 
     def remove_agent(self, agent: int) -> None:
         if agent not in self.steps:

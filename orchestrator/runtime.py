@@ -49,6 +49,10 @@ class Runtime(Protocol):
 
     def remove_agent(self, agent: int) -> None: ...
 
+    def learner_of(self, agent: int) -> LearnerSpec:
+        """The learner an agent plays with (one attached by hand may have its own)."""
+        ...
+
     def run_try(self, ticks: int, start: WorldMap | None, place: bool = True) -> np.ndarray:
         """Fusions per world and tick, (batch, ticks), of a try from `start` (None: random
         placement), or, with `place` false, of more ticks of the current try."""

@@ -178,8 +178,12 @@ def run_curriculum(
         e = config.curriculum.experiments[position.experiment]
         runtime.configure(e.width, e.height, e.cube_colours, tick=position.tick)
         for i, agent_info in enumerate(state["agents"]):
-            agent = runtime.add_agent(int(resume.colours[i]), config.learner, resume.theta[:, i],
-                                      agent_info["lineage"])
+            learner = LearnerSpec.from_dict(agent_info["learner"]) if "learner" in agent_info else config.learner
+            agent = runtime.add_agent(int(resume.colours[i]), learner, resume.theta[:, i], agent_info["lineage"])
+            if agent != agent_info.get("id", agent):
+                raise ValueError(f"resuming: agent {agent_info['id']} of the checkpoint came back as agent {agent} "
+                                 "(an agent left before the checkpoint, leaving a gap in the ids, which a resume "
+                                 "cannot reproduce)")
             lineage[agent] = agent_info["lineage"]
 
     def tables(complete: bool) -> PolicyTables:
@@ -191,7 +195,8 @@ def run_curriculum(
             "seed": config.seed, "world_seeds": [int(s) for s in runtime.seeds],
             "batch": runtime.batch, "rules": config.rules.as_dict(), "experiments": experiments,
             "ticks": position.tick, "complete": complete,
-            "agents": [{"id": a, "colour": runtime.agents[a], "lineage": lineage.get(a, {})} for a in ids],
+            "agents": [{"id": a, "colour": runtime.agents[a], "lineage": lineage.get(a, {"attached_by": "hand"}),
+                        "learner": runtime.learner_of(a).as_dict()} for a in ids],
             "provenance": provenance(),
         }
         if not complete:

@@ -70,6 +70,7 @@ class ZenohRuntime:
         self._launched = 0
         self._broken = False  # a process died: the run cannot go on
         self._launched_lineage: dict[str, dict] = {}  # label -> lineage of the workers started here
+        self._learners: dict[int, LearnerSpec] = {}  # agent -> its learner (asked of agents attached by hand)
         self.journal = Journal(self.run_dir / "journal.jsonl")
         self.journal.write("start", run=run, seed=seed, batch=batch, first_world=world, endpoint=endpoint,
                            rules=rules.as_dict())
@@ -142,17 +143,38 @@ class ZenohRuntime:
             except m.ProtocolError:
                 continue
             ours = event.label in self._launched_lineage
+            more: dict = {"reason": event.reason} if event.reason else {}
+            if event.kind == "attached":
+                more.update({"lineage": self._launched_lineage[event.label]} if ours else self._origin(event))
             self.journal.write(event.kind, agent=event.agent, colour=event.colour, tick=event.tick,
-                               by="orchestrator" if ours else "hand", label=event.label,
-                               **({"reason": event.reason} if event.reason else {}),
-                               **({"lineage": self._launched_lineage[event.label]}
-                                  if ours and event.kind == "attached" else {}))
+                               by="orchestrator" if ours else "hand", label=event.label, **more)
             if event.kind == "attached":
                 self._agents[event.agent] = event.colour
                 if until_label is not None and event.label == until_label:
                     return event.agent
-            else:
+            elif event.kind != "expired":  # an id given up was never in the roster
                 self._agents.pop(event.agent, None)
+
+    def _origin(self, event: m.Event) -> dict:
+        """What a replay needs of an agent attached by hand: its learner, lineage and the tables
+        it joined with (asked of its worker, saved in the run folder); the journal's fields."""
+        try:
+            answer = ask(self.session, self.keys.policy(event.agent), m.encode(m.PolicyGet(None, origin=True)), 10.0)
+            reply = None if answer is None else m.decode(answer, m.Policy)
+        except m.ProtocolError:
+            reply = None
+        if reply is None:
+            return {"tables": None}  # gone already, or no answer: the journal says so
+        self._learners[event.agent] = LearnerSpec.from_dict(reply.learner)
+        path = self.run_dir / "attached" / f"agent-{event.agent}.npz"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        params_file.save(path, PolicyTables(reply.tables()[:, None], [event.colour],
+                                            {"learner": reply.learner, "lineage": reply.lineage}))
+        return {"learner": reply.learner, "lineage": reply.lineage, "tables": str(path.relative_to(self.run_dir))}
+
+    def learner_of(self, agent: int) -> LearnerSpec:
+        """The learner agent `agent` plays with."""
+        return self._learners[agent]
 
     # ------------------------------------------------------------ the runtime interface
 
@@ -169,6 +191,7 @@ class ZenohRuntime:
         label = f"{self.run}-{self._launched}"
         self._launched += 1
         self._launched_lineage[label] = dict(lineage or {})
+        self.control("expect", label=label)  # attached as soon as it is ready, not at the next try
         args = ["--run", self.run, "--colour", str(colour), "--learner", learner.name,
                 "--learner-config", json.dumps(dict(learner.config)), "--connect", self.endpoint,
                 "--label", label, "--checkpoint", str(self.run_dir / "agents" / "agent-{agent}.npz"),
@@ -185,6 +208,7 @@ class ZenohRuntime:
             agent = self._drain_events(label, timeout=0.2)
             if agent is not None:
                 self._workers[agent] = child
+                self._learners[agent] = learner
                 return agent
             if child.process.poll() is not None:
                 raise ProcessDied(child, child.process.returncode)
@@ -204,8 +228,17 @@ class ZenohRuntime:
         played = result["ticks"]
         if played != ticks:
             raise RuntimeFailure(f"the world played {played} of {ticks} ticks (it is shutting down)")
+        self._settle(result["agents"])
         fusions = np.frombuffer(result["fusions"], dtype="<u4").reshape(ticks, self.batch)
         return fusions.T.astype(np.int64)
+
+    def _settle(self, present: list[int], timeout: float = 10.0) -> None:
+        """Take in the events of a try until the roster is the one the world ended it with, so
+        that what the run does next depends on ticks, not on when events arrive."""
+        due = time.monotonic() + timeout
+        while sorted(self._agents) != sorted(present) and time.monotonic() < due:
+            self._drain_events()
+            time.sleep(0.005)
 
     def params(self, agent: int) -> np.ndarray:
         self.control("flush", timeout=10.0 + 2 * self.deadline)
