@@ -15,7 +15,7 @@ from protocol.provenance import describe
 from world_service.maps import MapError
 
 from .checks import UsageError
-from .commands import evaluate, experiment, inspect, services, train
+from .commands import evaluate, experiment, inspect, replay, services, train
 from .curriculum import CurriculumError
 from .zenoh_runtime import RuntimeFailure
 
@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_Version,
                         help="print igrl's version, the commit of its checkout and which kernels run, and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for family in (inspect, train, evaluate, experiment, services):
+    for family in (inspect, train, replay, evaluate, experiment, services):
         family.add_parsers(sub, _Formatter)
     return parser
 

@@ -38,6 +38,7 @@ from ..checks import LEARNING_TABLES, UsageError, check_grid, check_memory, chec
 from ..curriculum import Curriculum, load_curriculum, random_placement
 from ..inprocess import InProcessRuntime
 from ..progress import Progress
+from ..replay import write_run_file
 from ..supervision import DEFAULT_MAX_RESTARTS, Unrecoverable, supervise
 from ..training import DEFAULT_TRY_TICKS, Interrupted, RunConfig, TrainResult
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
@@ -410,6 +411,8 @@ def run(args: argparse.Namespace) -> int:
     started = []
 
     def start():
+        if not started:  # every check passed: the run begins
+            write_run_file(run_dir, config, args.start, Path(args.out))  # what igrl replay plays again
         for attempt in range(5 if started else 1):  # a restarted world may find its port still held a moment
             try:
                 runtime = ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,

@@ -1,0 +1,88 @@
+"""`igrl replay` of a run that an agent joined by hand (`igrl attach --copy-from`, at whatever tick
+it got in) ends with the run's parameters bit for bit, in-process; the hand agent changed the
+run (without it the same command learns other parameters); a folder that is not a run's, or a
+journal that does not fit its run, is refused with one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from agent_worker import params
+from orchestrator.journal import Journal
+from protocol.session import free_loopback_endpoint
+
+IGRL = str(Path(sys.executable).with_name("igrl"))
+CURRICULUM = ("[[experiment]]\nticks=6\ntries=40\nmap='''\n......\n.YybB.\n......\n'''\n"
+              "[[experiment]]\nticks=100\ntries=250\nrandom={width=8,height=8}\n"
+              "[[experiment]]\nticks=100\ntries=20\nrandom={width=8,height=8}\nagents=4\ncubes=4\n")
+
+
+def igrl(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run([IGRL, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def run_with_a_hand_attach(tmp_path: Path) -> Path:
+    """`igrl run` with one more agent attached by hand while it plays; returns its run folder."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text(CURRICULUM)
+    endpoint = free_loopback_endpoint()
+    out = tmp_path / "run.npz"
+    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), "--seed", "5", "--batch", "2",
+                            "--out", str(out), "--run-id", "replayed", "--listen", endpoint],
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        for line in run.stderr:
+            if "attach more agents" in line:
+                break
+        attach = subprocess.run([IGRL, "attach", "replayed", "--connect", endpoint, "--colour", "blue",
+                                 "--copy-from", "0"], capture_output=True, text=True, timeout=240)
+        rest = run.stderr.read()
+        assert run.wait(240) == 0, rest
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+        run.stderr.close()
+    assert attach.returncode == 0, attach.stderr
+    return tmp_path / "run.npz.run"
+
+
+def test_replay_of_a_run_an_agent_joined_by_hand_ends_with_its_parameters(tmp_path):
+    run_dir = run_with_a_hand_attach(tmp_path)
+    (joined,) = [e for e in Journal(run_dir / "journal.jsonl").read() if e["event"] == "attached" and e["by"] == "hand"]
+    assert joined["tables"] == f"attached/agent-{joined['agent']}.npz" and joined["lineage"]["cloned_from"] == 0
+    run = params.load(tmp_path / "run.npz")
+    assert joined["agent"] in [a["id"] for a in run.meta["agents"]]
+
+    replayed = igrl("replay", str(run_dir))
+    assert replayed.returncode == 0, replayed.stdout + replayed.stderr
+    assert "the same parameters as" in replayed.stdout and "bit for bit" in replayed.stdout
+    again = params.load(run_dir / "replay.npz")
+    assert np.array_equal(again.theta, run.theta) and again.colours.tolist() == run.colours.tolist()
+
+    alone = igrl("train", "--curriculum", str(tmp_path / "c.toml"), "--seed", "5", "--batch", "2", "--quiet",
+                 "--out", str(tmp_path / "alone.npz"))
+    assert alone.returncode == 0, alone.stderr
+    assert not np.array_equal(params.load(tmp_path / "alone.npz").theta, run.theta)  # the hand agent mattered
+
+    # A journal whose hand attach comes at a tick the run never reaches does not fit the run.
+    journal = run_dir / "journal.jsonl"
+    entries = [json.loads(line) for line in journal.read_text().splitlines()]
+    for entry in entries:
+        if entry is not None and entry.get("by") == "hand" and entry["event"] == "attached":
+            entry["tick"] = 10**9
+    journal.write_text("".join(json.dumps(e) + "\n" for e in entries))
+    refused = igrl("replay", str(run_dir), "--out", str(tmp_path / "other.npz"))
+    assert refused.returncode == 2 and "never reached" in refused.stderr and "\n" not in refused.stderr.strip()
+
+
+def test_replay_refuses_a_folder_that_is_not_a_runs(tmp_path):
+    refused = igrl("replay", str(tmp_path))
+    assert refused.returncode == 2 and "no run.json" in refused.stderr
+    refused = igrl("replay", str(tmp_path / "nothere"))
+    assert refused.returncode == 2 and "no such run folder" in refused.stderr
