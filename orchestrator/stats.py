@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
-
-# Two-sided 97.5% quantiles of Student's t for 1..30 degrees of freedom.
-_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
-         2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
-         2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
 
 
 @dataclass(frozen=True)
@@ -31,10 +28,44 @@ class Interval:
         return f"{self.mean:.2f} [{self.low:.2f}, {self.high:.2f}]"
 
 
+@functools.lru_cache(maxsize=None)
 def t_quantile(df: int) -> float:
+    """The 0.975 quantile of Student's t with `df` degrees of freedom (a two-sided 95% interval),
+    to rounding: P(|T| < t) = 0.95 solved by bisection over its closed form for integer df
+    (Abramowitz and Stegun 26.7.3 and 26.7.4); past 1000 df, the expansion in 1/df of 26.7.5."""
     if df < 1:
         raise ValueError("an interval needs at least two samples")
-    return _T975[df - 1] if df <= len(_T975) else 1.96 + 2.4 / df
+    if df > 1000:
+        x = 1.959963984540054  # the normal distribution's 0.975 quantile
+        g = ((x**3 + x) / 4, (5 * x**5 + 16 * x**3 + 3 * x) / 96, (3 * x**7 + 19 * x**5 + 17 * x**3 - 15 * x) / 384,
+             (79 * x**9 + 776 * x**7 + 1482 * x**5 - 1920 * x**3 - 945 * x) / 92160)
+        return x + sum(gk / df ** (k + 1) for k, gk in enumerate(g))
+    low, high = 0.0, 13.0  # t(1) = 12.706...
+    for _ in range(200):
+        mid = (low + high) / 2
+        if mid in (low, high):
+            break
+        low, high = (mid, high) if _t_central(mid, df) < 0.95 else (low, mid)
+    return (low + high) / 2
+
+
+def _t_central(t: float, df: int) -> float:
+    """P(|T| < t) for Student's t with integer df (Abramowitz and Stegun 26.7.3, 26.7.4)."""
+    theta = math.atan(t / math.sqrt(df))
+    s, c2 = math.sin(theta), math.cos(theta) ** 2
+    if df % 2 == 0:  # sin(theta) (1 + c2/2 + 1*3/(2*4) c2^2 + ... to c2^((df-2)/2))
+        term = total = 1.0
+        for k in range(1, df // 2):
+            term *= (2 * k - 1) / (2 * k) * c2
+            total += term
+        return s * total
+    if df == 1:
+        return 2 * theta / math.pi
+    term = total = math.cos(theta)  # (2/pi) (theta + sin(theta) (c + 2/3 c^3 + ... to c^(df-2)))
+    for k in range(1, (df - 1) // 2):
+        term *= (2 * k) / (2 * k + 1) * c2
+        total += term
+    return 2 / math.pi * (theta + s * total)
 
 
 def mean_interval(values, floor: float | None = 0.0) -> Interval:

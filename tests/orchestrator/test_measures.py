@@ -4,6 +4,7 @@ by hand, through the command line; replica seeds; and learning that beats random
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from agent_worker.params import PolicyTables, save
 from agent_worker.registry import LearnerSpec
@@ -66,17 +67,17 @@ def test_evaluate_groups_series_by_learned_replica_and_clips_at_zero(tmp_path):
     """With any two agents fusing, the 'push' replica fuses every tick (1000 per 1000 ticks)
     whatever the placement, 'still' never.  Four series on two replicas: series 0 and 2
     push, 1 and 3 are still; the interval is over the two replicas' means (1000 and 0):
-    500 +- t(1) * 707.1 / sqrt(2) = 500 +- 12.706 * 500, clipped at 0."""
+    500 +- t(1) * 707.1 / sqrt(2) = 500 +- 12.7062047 * 500, clipped at 0."""
     save(tmp_path / "two.npz", pushing_or_still(2))
     out = igrl_json("evaluate", "--params", tmp_path / "two.npz", "--width", 4, "--height", 3, "--agents", 10,
                     "--cubes", 2, "--series", 4, "--ticks", 25, "--any-colour-fusion", "--seed", 9)
     assert (out["series"], out["replicas"]) == (4, 2)
-    assert out["efficiency"] == {"mean": 500.0, "ci95": [0.0, 500.0 + 12.706 * 500.0], "n": 2}
+    assert out["efficiency"] == {"mean": 500.0, "ci95": [0.0, pytest.approx(500.0 + 12.7062047 * 500.0)], "n": 2}
     # One replica per series: four independent samples 1000, 0, 1000, 0.
     save(tmp_path / "four.npz", pushing_or_still(4))
     out = igrl_json("evaluate", "--params", tmp_path / "four.npz", "--width", 4, "--height", 3, "--agents", 10,
                     "--cubes", 2, "--series", 4, "--ticks", 25, "--any-colour-fusion")
-    half = 3.182 * np.std([1000, 0, 1000, 0], ddof=1) / 2
+    half = 3.18244631 * np.std([1000, 0, 1000, 0], ddof=1) / 2
     assert out["replicas"] == 4 and out["efficiency"]["n"] == 4 and out["efficiency"]["mean"] == 500.0
     assert np.allclose(out["efficiency"]["ci95"], [0.0, 500.0 + half])
 
