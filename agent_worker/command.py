@@ -7,6 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
+from protocol import secret as run_secret
 from protocol.arguments import endpoint, float_in, int_in, json_object, run_id
 from protocol.messages import COLOURS
 from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT
@@ -55,6 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser, with_run: bool = True) -> Non
                        help=f"zenoh endpoint to listen on, repeatable (default {ANY_LOOPBACK_PORT}: a free port)")
     group.add_argument("--connect", action="append", type=endpoint, metavar="ENDPOINT",
                        help=f"zenoh endpoint of the world, repeatable (default {DEFAULT_ENDPOINT})")
+    group.add_argument("--secret-file", metavar="PATH", help=run_secret.SECRET_FILE_HELP)
 
 
 def config_from(args: argparse.Namespace) -> WorkerConfig:
@@ -75,6 +77,7 @@ def config_from(args: argparse.Namespace) -> WorkerConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    run_secret.use_file(args.secret_file)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s: %(message)s")
     return run_worker(config_from(args))
 

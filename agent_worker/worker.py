@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from protocol import messages as m
+from protocol import secret as run_secret
 from protocol.inbox import HOT, Inbox
 from protocol.keys import Keys
 from protocol.provenance import provenance
@@ -131,7 +132,7 @@ class Worker:
             raise WorkerError(f"the world of run {self.config.run!r} refused the agent: {reply.reason}")
         raise WorkerError(f"no world service of run {self.config.run!r} answered at "
                           f"{', '.join(self.config.connect) or 'the listen endpoints'} "
-                          f"within {self.config.join_timeout:g} s")
+                          f"within {self.config.join_timeout:g} s{run_secret.hint()}")
 
     # ------------------------------------------------------------ the loop
 

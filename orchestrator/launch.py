@@ -34,16 +34,17 @@ class Child:
 class Processes:
     """The children of one run; `close` stops every one of them."""
 
-    def __init__(self, log_dir: Path) -> None:
+    def __init__(self, log_dir: Path, env: dict | None = None) -> None:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.children: list[Child] = []
+        self.env = dict(env or {})  # added to every child's environment (the run's secret)
 
     def start(self, name: str, module: str, args: list[str], env: dict | None = None) -> Child:
         """`python -m module args...` (with `env` added to this process's environment), its
         output to log_dir/name.log."""
         log = self.log_dir / f"{name}.log"
-        env = tune_environment({**os.environ, **(env or {})})
+        env = tune_environment({**os.environ, **self.env, **(env or {})})
         env.setdefault("OMP_NUM_THREADS", "1")
         env.setdefault("OPENBLAS_NUM_THREADS", "1")
         with open(log, "ab") as out:

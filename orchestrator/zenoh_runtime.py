@@ -24,6 +24,7 @@ from agent_worker import params as params_file
 from agent_worker.params import PolicyTables
 from agent_worker.registry import LearnerSpec
 from protocol import messages as m
+from protocol import secret as run_secret
 from protocol.keys import Keys
 from protocol.seeds import world_seeds
 from protocol.session import ANY_LOOPBACK_PORT, ask, free_loopback_endpoint, open_session, token_present
@@ -55,14 +56,19 @@ class ZenohRuntime:
 
     def __init__(self, run: str, seed: int, rules: Rules, run_dir: Path, endpoint: str, world: int = 0,
                  deadline: float = 2.0, max_misses: int = 3, checkpoint_every: int = 10_000,
-                 view: bool = False, listen: str = ANY_LOOPBACK_PORT, batch: int = 1) -> None:
+                 view: bool = False, listen: str = ANY_LOOPBACK_PORT, batch: int = 1,
+                 secret: str | None = None) -> None:
         self.keys, self.run, self.endpoint = Keys(run), run, endpoint
         self.batch = batch
         self.seeds = world_seeds(seed, batch, world)
         self.deadline = deadline
         self.run_dir = Path(run_dir)
         self.checkpoint_every = checkpoint_every
-        self.processes = Processes(self.run_dir / "logs")
+        # Every process of the run proves it knows the secret before zenoh lets it talk to any other
+        # (docs/security.md): given, or IGRL_SECRET, or a new one; RUN_DIR/secret for `igrl attach`.
+        self.secret = secret or run_secret.from_environment() or run_secret.new_secret()
+        self.secret_file = run_secret.write_file(self.run_dir / "secret", self.secret)
+        self.processes = Processes(self.run_dir / "logs", {run_secret.VARIABLE: self.secret})
         self.tick = 0
         self._agents: dict[int, int] = {}
         self._workers: dict[int, Child] = {}
@@ -83,7 +89,7 @@ class ZenohRuntime:
         self.world = self.processes.start("world", "world_service", world_args)
         self.session = None
         try:
-            self.session = open_session(listen=[listen], connect=[endpoint])
+            self.session = open_session(listen=[listen], connect=[endpoint], secret=self.secret)
             self._subscription = self.session.declare_subscriber(self.keys.events, self._events.put)
             self._token = self.session.liveliness().declare_token(self.keys.orchestrator_alive)
             self._wait_for_world()

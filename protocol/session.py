@@ -25,6 +25,9 @@ import time
 
 import zenoh
 
+from . import secret as run_secret
+
+SECRET_FROM_ENVIRONMENT = "from IGRL_SECRET"  # open_session's default: the environment's secret, if any
 RELIABLE = zenoh.CongestionControl.BLOCK
 """For ticks, actions and events: a publisher waits for room rather than dropping (zenoh's
 default for puts drops when the queues fill)."""
@@ -46,23 +49,40 @@ def tune_environment(env: dict | None = None) -> dict:
     return env
 
 
-def config(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = ()):
-    """A peer config with these endpoints and multicast scouting off."""
+def config(listen: list[str] | tuple[str, ...] = (), connect: list[str] | tuple[str, ...] = (),
+           auth: dict | None = None):
+    """A peer config with these endpoints and multicast scouting off (and zenoh's user-password
+    authentication, `auth`: protocol.secret)."""
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    # Of two peers that learn of each other, only one opens the link: two links opened at once,
+    # each authenticated, could both be dropped (seen with a run's secret).
+    conf.insert_json5("scouting/gossip/autoconnect_strategy", '{"peer": {"to_peer": "greater-zid"}}')
+    if auth is not None:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
     return conf
 
 
-def open_session(listen=(), connect=()):
-    """A zenoh session (close it, or use it in a `with`).  The interpreter's thread switch
-    interval drops to 0.5 ms: zenoh's callback thread hands messages over to the main thread,
-    and a main thread busy between two messages would otherwise make it wait up to 5 ms."""
+def open_session(listen=(), connect=(), secret: str | None = SECRET_FROM_ENVIRONMENT):
+    """A zenoh session (close it, or use it in a `with`), authenticated by the run's secret
+    (default: IGRL_SECRET, when set; None: none), so that it reaches only the processes of the
+    run and they only it.  The interpreter's thread switch interval drops to 0.5 ms: zenoh's
+    callback thread hands messages over to the main thread, and a main thread busy between
+    two messages would otherwise make it wait up to 5 ms."""
     tune_environment()
     sys.setswitchinterval(0.0005)
-    return zenoh.open(config(listen, connect))
+    if secret is SECRET_FROM_ENVIRONMENT:
+        secret = run_secret.from_environment()
+    if secret is None:
+        return zenoh.open(config(listen, connect))
+    auth, dictionary = run_secret.auth_config(secret)
+    try:
+        return zenoh.open(config(listen, connect, auth))
+    finally:
+        dictionary.unlink()
 
 
 def free_loopback_endpoint() -> str:

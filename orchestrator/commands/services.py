@@ -19,6 +19,7 @@ from agent_worker import command as worker_command
 from agent_worker.params import PolicyTables, save
 from agent_worker.worker import run_worker
 from protocol import messages as m
+from protocol import secret as run_secret
 from protocol.arguments import endpoint, float_in, int_in, run_id
 from protocol.keys import Keys
 from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, ask, open_session, token_present
@@ -49,6 +50,7 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("run_id", metavar="RUN", type=run_id, help="the run's id")
     p.add_argument("--connect", type=endpoint, action="append", metavar="ENDPOINT",
                    help=f"the world's endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--secret-file", metavar="PATH", help=run_secret.SECRET_FILE_HELP)
     p.add_argument("--grid", action="store_true", help="also show the grid (switches the world's view stream on)")
     p.add_argument("--color", choices=("auto", "always", "never"), default="auto",
                    help="colour the grid's agents and cubes: auto when standard output is a terminal and NO_COLOR "
@@ -61,6 +63,7 @@ def add_parsers(sub, formatter) -> None:
 
 def attach(args: argparse.Namespace) -> int:
     args.run = args.run_id
+    run_secret.use_file(args.secret_file)
     if args.copy_from is not None:
         if args.params:
             raise UsageError("give at most one of --params and --copy-from")
@@ -88,10 +91,11 @@ def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
             return reply.tables(), {"cloned_from": args.copy_from, "run": args.run, "at_tick": reply.tick,
                            "parent_lineage": reply.lineage}
     raise UsageError(f"no agent {args.copy_from} answered in run {args.run} at "
-                     f"{', '.join(args.connect or [DEFAULT_ENDPOINT])}")
+                     f"{', '.join(args.connect or [DEFAULT_ENDPOINT])}{run_secret.hint()}")
 
 
 def watch(args: argparse.Namespace) -> int:
+    run_secret.use_file(args.secret_file)
     keys = Keys(args.run_id)
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:

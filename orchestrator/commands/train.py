@@ -28,6 +28,7 @@ from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA
 from agent_worker.params import OutputPathError, ParamsFileError, write_atomically
 from agent_worker.registry import LearnerSpec, available, factory, make_learner
 from agent_worker.symmetry import N_ACTIONS, N_REDUCED_OBSERVATIONS
+from protocol import secret as run_secret
 from protocol.arguments import endpoint, float_in, int_in, run_id
 from protocol.messages import MAX_BATCH
 from protocol.provenance import provenance
@@ -408,6 +409,7 @@ def run(args: argparse.Namespace) -> int:
     config = config_from(args, args.batch or DEFAULT_BATCH, args.world)
     where = args.listen or (DEFAULT_ENDPOINT if _port_free(DEFAULT_ENDPOINT) else free_loopback_endpoint())
     run_dir = Path(args.run_dir) if args.run_dir else Path(f"{args.out}.run")
+    secret = run_secret.from_environment() or run_secret.new_secret()  # one for the run, restarts included
     started = []
 
     def start():
@@ -417,7 +419,8 @@ def run(args: argparse.Namespace) -> int:
             try:
                 runtime = ZenohRuntime(args.run_id, args.seed, config.rules, run_dir, where, world=args.world,
                                        deadline=args.deadline, max_misses=args.max_misses,
-                                       checkpoint_every=args.checkpoint_every, view=args.view, batch=config.batch)
+                                       checkpoint_every=args.checkpoint_every, view=args.view, batch=config.batch,
+                                       secret=secret)
                 break
             except RuntimeFailure:
                 if attempt == 4 or not started:
@@ -426,7 +429,8 @@ def run(args: argparse.Namespace) -> int:
         started.append(runtime)
         if not args.quiet:  # once the world is up
             print(f"igrl run {args.run_id}: world service at {where}; attach more agents with:\n"
-                  f"  igrl attach {args.run_id} --connect {where} --colour yellow --copy-from 0\n"
+                  f"  igrl attach {args.run_id} --connect {where} --secret-file {runtime.secret_file} --colour yellow "
+                  "--copy-from 0\n"
                   f"logs and worker checkpoints in {run_dir}/", file=sys.stderr, flush=True)
         return runtime
 
