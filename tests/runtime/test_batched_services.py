@@ -76,6 +76,7 @@ def test_igrl_attach_into_a_batched_run_plays_every_world_with_the_sources_table
             if "attach more agents" in line:
                 break
         attach = subprocess.run([igrl, "attach", "attachb", "--connect", endpoint, "--colour", "blue",
+                                 "--secret-file", f"{out}.run/secret",
                                  "--copy-from", "1", "--checkpoint", str(tmp_path / "extra.npz")],
                                 capture_output=True, text=True, timeout=120)
         rest = run.stderr.read()

@@ -40,6 +40,7 @@ def run_with_a_hand_attach(tmp_path: Path) -> Path:
             if "attach more agents" in line:
                 break
         attach = subprocess.run([IGRL, "attach", "replayed", "--connect", endpoint, "--colour", "blue",
+                                 "--secret-file", f"{out}.run/secret",
                                  "--copy-from", "0"], capture_output=True, text=True, timeout=240)
         rest = run.stderr.read()
         assert run.wait(240) == 0, rest

@@ -4,6 +4,7 @@ with agents joining mid-run by cloning, and with junk on the wire."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -78,7 +79,8 @@ def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path, batch):
     endpoint = free_loopback_endpoint()
     runtime = ZenohRuntime("sprayed", config.seed, config.rules, tmp_path, endpoint, batch=batch)
     sprayer = subprocess.Popen([sys.executable, "-m", "tests.runtime.junk", "sprayed", endpoint, "4"],
-                               stdout=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, text=True,  # a peer of the run: it knows the secret
+                               env={**os.environ, "IGRL_SECRET": runtime.secret})
     try:
         multiprocess = run_curriculum(config, runtime)
         rejected = runtime.control("status")["rejections"]
@@ -177,7 +179,8 @@ def test_igrl_attach_joins_an_orchestrated_run_mid_curriculum(tmp_path):
         if "attach more agents" in line:
             break
     attach = subprocess.run([igrl, "attach", "attached", "--connect", endpoint, "--colour", "yellow",
-                             "--copy-from", "0", "--checkpoint", str(tmp_path / "extra.npz")],
+                             "--secret-file", f"{out}.run/secret", "--copy-from", "0",
+                             "--checkpoint", str(tmp_path / "extra.npz")],
                             capture_output=True, text=True, timeout=120)
     rest = run.stderr.read()
     assert run.wait(120) == 0, rest

@@ -1,0 +1,84 @@
+"""No one steers a run without its secret: from sessions on the same machine that do not know
+it (none, or a wrong one), every forgery the protocol page allows (control queries of every
+op, `policy_set` and `policy_get` to each agent, forged `tick`s and `stop`s on the agents' tick
+keys, a `join`) gets no answer and changes nothing: `igrl run` ends with the parameters of
+`igrl train` undisturbed.  A session with the secret file's secret is answered."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agent_worker import params
+from protocol import messages as m
+from protocol import secret as run_secret
+from protocol.keys import Keys
+from protocol.session import ANY_LOOPBACK_PORT, ask, free_loopback_endpoint, open_session
+
+IGRL = str(Path(sys.executable).with_name("igrl"))
+CURRICULUM = ("[[experiment]]\nticks=6\ntries=40\nmap='''\n......\n.YybB.\n......\n'''\n"
+              "[[experiment]]\nticks=100\ntries=150\nrandom={width=8,height=8}\n")
+JOB = ["--seed", "9", "--batch", "2", "--quiet"]
+
+
+def forge(endpoint: str, secret: str | None, keys: Keys, stop: threading.Event, answered: list) -> None:
+    """Every forgery, again and again until `stop`; what was answered goes to `answered`."""
+    control = [m.Control("shutdown"), m.Control("remove", {"agent": 0}), m.Control("try", {"ticks": 5}),
+               m.Control("configure", {"width": 5, "height": 5, "cubes": [0, 1]}), m.Control("flush"),
+               m.Control("status"), m.Control("expect", {"label": "forged"}), m.Control("view")]
+    zeros = np.zeros((1, 256, 4))
+    with open_session([ANY_LOOPBACK_PORT], [endpoint], secret=secret) as session:
+        while not stop.is_set():
+            for request in control:
+                if ask(session, keys.control, m.encode(request), 0.2) is not None:
+                    answered.append(request.op)
+            for agent in (0, 1):
+                setting = m.PolicySet([1, 256, 4], m.policy_bytes(zeros), {"forged": True})
+                for request in (setting, m.PolicyGet()):
+                    if ask(session, keys.policy(agent), m.encode(request), 0.2) is not None:
+                        answered.append(type(request).__name__)
+                session.put(keys.tick(agent), m.encode(m.Ticks(10**6, None, bytes(16), True)))
+                session.put(keys.tick(agent), m.encode(m.Stop("forged")))
+            if ask(session, keys.join, m.encode(m.JoinRequest(0, "olpomdp", "forged", 0)), 0.2) is not None:
+                answered.append("join")
+
+
+def test_without_the_secret_nothing_reaches_a_run(tmp_path):
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text(CURRICULUM)
+    subprocess.run([IGRL, "train", "--curriculum", str(curriculum), *JOB, "--out", str(tmp_path / "train.npz")],
+                   check=True)
+    endpoint = free_loopback_endpoint()
+    out = tmp_path / "run.npz"
+    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), *JOB, "--out", str(out), "--run-id", "sealed",
+                            "--listen", endpoint], stderr=subprocess.PIPE, text=True)
+    stop, answered = threading.Event(), []
+    forgers = [threading.Thread(target=forge, args=(endpoint, secret, Keys("sealed"), stop, answered))
+               for secret in (None, run_secret.new_secret())]
+    try:
+        deadline = time.monotonic() + 60
+        while not (out.parent / "run.npz.run" / "secret").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        for forger in forgers:
+            forger.start()
+        with open_session([ANY_LOOPBACK_PORT], [endpoint],
+                          secret=run_secret.read_file(tmp_path / "run.npz.run" / "secret")) as insider:
+            status = ask(insider, Keys("sealed").control, m.encode(m.Control("status")), 10.0)
+        assert status is not None and m.decode(status, m.Done).result["batch"] == 2  # the secret opens the run
+        assert run.wait(240) == 0, run.stderr.read()
+    finally:
+        stop.set()
+        for forger in forgers:
+            if forger.is_alive():
+                forger.join(30)
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+        run.stderr.close()
+    assert answered == []
+    assert np.array_equal(params.load(out).theta, params.load(tmp_path / "train.npz").theta)
