@@ -7,6 +7,8 @@ from __future__ import annotations
 import os
 import queue
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -108,3 +110,28 @@ def start_world(procs, run: str, endpoint: str, *extra: str):
 def start_worker(procs, run: str, endpoint: str, colour: str, name: str, *extra: str, env=None):
     return procs.start(name, "agent_worker", ["--run", run, "--connect", endpoint, "--colour", colour,
                                               "--label", name, *extra], env)
+
+
+def run_with_an_attach(run_args: list[str], run_id: str, out: Path, attach_args: list[str],
+                       timeout: float = 240) -> tuple[str, subprocess.CompletedProcess]:
+    """`igrl run ... --out OUT --run-id RUN` on a free loopback port, and, once its world is up,
+    `igrl attach RUN` into it with the run's secret and `attach_args`; waits for both to end
+    (the run with status 0) and returns the run's stderr and the attach's result."""
+    igrl = str(Path(sys.executable).with_name("igrl"))
+    endpoint = free_loopback_endpoint()
+    run = subprocess.Popen([igrl, "run", *run_args, "--out", str(out), "--run-id", run_id, "--listen", endpoint],
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        for line in run.stderr:
+            if "attach more agents" in line:
+                break
+        attach = subprocess.run([igrl, "attach", run_id, "--connect", endpoint, "--secret-file",
+                                 f"{out}.run/secret", *attach_args], capture_output=True, text=True, timeout=timeout)
+        rest = run.stderr.read()
+        assert run.wait(timeout) == 0, rest
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+        run.stderr.close()
+    return rest, attach

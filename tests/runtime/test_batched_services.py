@@ -4,17 +4,14 @@ junk on the batched keys, and an agent attached by hand into a batched `igrl run
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from agent_worker import params
 from protocol import messages as m
-from tests.runtime.conftest import Watcher, start_world
+from tests.runtime.conftest import Watcher, run_with_an_attach, start_world
 
 
 def raw_client(procs, name: str, run: str, endpoint: str, *args: int):
@@ -63,29 +60,11 @@ def test_junk_on_a_batched_world_is_rejected_and_counted(procs, session, endpoin
 def test_igrl_attach_into_a_batched_run_plays_every_world_with_the_sources_tables(tmp_path):
     curriculum = tmp_path / "c.toml"
     curriculum.write_text("[[experiment]]\nticks=50\ntries=400\nrandom={width=8,height=8}\n")
-    igrl = str(Path(sys.executable).with_name("igrl"))
-    from protocol.session import free_loopback_endpoint
-
-    endpoint = free_loopback_endpoint()
     out = tmp_path / "run.npz"
-    run = subprocess.Popen([igrl, "run", "--curriculum", str(curriculum), "--seed", "3", "--out", str(out),
-                            "--batch", "4", "--run-id", "attachb", "--listen", endpoint],
-                           stderr=subprocess.PIPE, text=True)
-    try:
-        for line in run.stderr:
-            if "attach more agents" in line:
-                break
-        attach = subprocess.run([igrl, "attach", "attachb", "--connect", endpoint, "--colour", "blue",
-                                 "--secret-file", f"{out}.run/secret",
-                                 "--copy-from", "1", "--checkpoint", str(tmp_path / "extra.npz")],
-                                capture_output=True, text=True, timeout=120)
-        rest = run.stderr.read()
-        assert run.wait(120) == 0, rest
-    finally:
-        if run.poll() is None:
-            run.kill()
-            run.wait()
-        run.stderr.close()
+    _, attach = run_with_an_attach(["--curriculum", str(curriculum), "--seed", "3", "--batch", "4"], "attachb", out,
+                                   ["--colour", "blue", "--copy-from", "1",
+                                    "--checkpoint", str(tmp_path / "extra.npz")],
+                                   timeout=120)
     assert attach.returncode == 0 and "stopped by the world" in attach.stderr, attach.stderr
     extra = params.load(tmp_path / "extra.npz")
     assert extra.theta.shape == (4, 1, 256, 4) and extra.meta["ticks_acted"] > 0

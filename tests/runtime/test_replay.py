@@ -14,7 +14,7 @@ import numpy as np
 
 from agent_worker import params
 from orchestrator.journal import Journal
-from protocol.session import free_loopback_endpoint
+from tests.runtime.conftest import run_with_an_attach
 
 IGRL = str(Path(sys.executable).with_name("igrl"))
 CURRICULUM = ("[[experiment]]\nticks=6\ntries=40\nmap='''\n......\n.YybB.\n......\n'''\n"
@@ -30,25 +30,8 @@ def run_with_a_hand_attach(tmp_path: Path) -> Path:
     """`igrl run` with one more agent attached by hand while it plays; returns its run folder."""
     curriculum = tmp_path / "c.toml"
     curriculum.write_text(CURRICULUM)
-    endpoint = free_loopback_endpoint()
-    out = tmp_path / "run.npz"
-    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), "--seed", "5", "--batch", "2",
-                            "--out", str(out), "--run-id", "replayed", "--listen", endpoint],
-                           stderr=subprocess.PIPE, text=True)
-    try:
-        for line in run.stderr:
-            if "attach more agents" in line:
-                break
-        attach = subprocess.run([IGRL, "attach", "replayed", "--connect", endpoint, "--colour", "blue",
-                                 "--secret-file", f"{out}.run/secret",
-                                 "--copy-from", "0"], capture_output=True, text=True, timeout=240)
-        rest = run.stderr.read()
-        assert run.wait(240) == 0, rest
-    finally:
-        if run.poll() is None:
-            run.kill()
-            run.wait()
-        run.stderr.close()
+    _, attach = run_with_an_attach(["--curriculum", str(curriculum), "--seed", "5", "--batch", "2"], "replayed",
+                                   tmp_path / "run.npz", ["--colour", "blue", "--copy-from", "0"])
     assert attach.returncode == 0, attach.stderr
     return tmp_path / "run.npz.run"
 

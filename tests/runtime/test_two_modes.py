@@ -21,6 +21,7 @@ from orchestrator.journal import Journal
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
 from protocol.session import free_loopback_endpoint
+from tests.runtime.conftest import run_with_an_attach
 from world_service.rules import Rules, alternating_colours
 
 SEED = 11
@@ -170,20 +171,11 @@ def test_igrl_attach_joins_an_orchestrated_run_mid_curriculum(tmp_path):
     agents it has, the new one plays from a random cell, and the run ends with its table too."""
     curriculum = tmp_path / "c.toml"
     curriculum.write_text("[[experiment]]\nticks=6\ntries=3000\nmap='''\n......\n.YybB.\n......\n'''\n")
-    igrl = str(Path(sys.executable).with_name("igrl"))
-    endpoint = free_loopback_endpoint()
     out = tmp_path / "run.npz"
-    run = subprocess.Popen([igrl, "run", "--curriculum", str(curriculum), "--seed", "3", "--out", str(out),
-                            "--run-id", "attached", "--listen", endpoint], stderr=subprocess.PIPE, text=True)
-    for line in run.stderr:
-        if "attach more agents" in line:
-            break
-    attach = subprocess.run([igrl, "attach", "attached", "--connect", endpoint, "--colour", "yellow",
-                             "--secret-file", f"{out}.run/secret", "--copy-from", "0",
-                             "--checkpoint", str(tmp_path / "extra.npz")],
-                            capture_output=True, text=True, timeout=120)
-    rest = run.stderr.read()
-    assert run.wait(120) == 0, rest
+    _, attach = run_with_an_attach(["--curriculum", str(curriculum), "--seed", "3"], "attached", out,
+                                   ["--colour", "yellow", "--copy-from", "0",
+                                    "--checkpoint", str(tmp_path / "extra.npz")],
+                                   timeout=120)
     assert attach.returncode == 0 and "stopped by the world" in attach.stderr, attach.stderr
     final = params.load(out)  # the attached agent may have come before or after the run's blue one
     assert sorted(final.colours.tolist()) == [0, 0, 1] and len(final.meta["agents"]) == 3
