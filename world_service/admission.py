@@ -14,6 +14,7 @@ from protocol.keys import Keys
 READY_TIMEOUT = 1.5  # seconds a welcomed agent has to declare its liveliness token
 MAX_AGENTS = 4096
 MAX_PENDING = 64  # welcomed agents not yet attached
+MAX_EXPECTED = 64  # workers an orchestrator announced (control expect) and not attached yet
 
 
 @dataclass
@@ -35,6 +36,7 @@ class Admission:
         self.keys, self.batch = keys, batch
         self.agents: dict[int, Agent] = {}
         self.roster: list[Agent] = []  # the attached agents, by id
+        self.expected: set[str] = set()  # labels of the workers an orchestrator is starting (control expect)
         self._action_keys: dict[str, int] = {}  # their action keys, parsed once
 
     @property
@@ -68,13 +70,19 @@ class Admission:
         first = min(waiting, key=lambda a: a.id, default=None)
         return first if first is not None and first.id == slots else None
 
-    def next_to_attach(self, slots: int, expected: set[str] | None = None) -> Agent | None:
-        """The next agent to attach: the first waiting one, once ready; with `expected` (labels),
-        only while an expected agent is waiting, at or behind it (ids attach in order)."""
+    def expect(self, label: str) -> None:
+        """A worker with this label is coming: attach it once ready (see next_to_attach)."""
+        if len(self.expected) >= MAX_EXPECTED:
+            raise ValueError(f"{MAX_EXPECTED} workers are expected already")
+        self.expected.add(label)
+
+    def next_to_attach(self, slots: int, only_expected: bool = False) -> Agent | None:
+        """The next agent to attach: the first waiting one, once ready; `only_expected`, only
+        while an expected agent is waiting, at or behind it (ids attach in order)."""
         agent = self._first_waiting(slots)
         if agent is None or not agent.ready:
             return None
-        if expected is not None and not any(a.label in expected for a in self.agents.values() if not a.attached):
+        if only_expected and not any(a.label in self.expected for a in self.agents.values() if not a.attached):
             return None
         return agent
 
@@ -84,6 +92,7 @@ class Admission:
 
     def attach(self, agent: Agent) -> None:
         agent.attached, agent.misses = True, 0
+        self.expected.discard(agent.label)
         self.roster.append(agent)
         self._action_keys[self.keys.action(agent.id)] = agent.id
 

@@ -79,9 +79,11 @@ def remove(world: WorldService, args: dict) -> dict:
 def expect(world: WorldService, args: dict) -> dict:
     """The orchestrator is starting a worker with this label: attach it as soon as it is ready
     (orchestrated worlds attach others only at a try's start)."""
-    if len(world.expected) >= 64:
-        raise _refuse("64 workers are expected already")
-    world.expected.add(m.str_field(args, "label", 256))
+    label = m.str_field(args, "label", 256)
+    try:
+        world.admission.expect(label)
+    except ValueError as error:
+        raise _refuse(str(error)) from None
     world.admit()
     return {}
 

@@ -97,7 +97,6 @@ class WorldService:
         self._deferred: list = []  # control queries that arrived during a try
         self._stopped: list[int] = []  # agents sent `stop` at shutdown
         self._leaving: dict[int, tuple[str, str]] = {}  # agents out at the next tick boundary
-        self.expected: set[str] = set()  # labels of the workers the orchestrator is starting (control expect)
         self._awaiting: dict = {}  # the answers being collected, agent id -> WAIT, ACK or the answer
         self._playing = False
         self._window: list[int] = []
@@ -213,11 +212,10 @@ class WorldService:
     def _attach_ready(self, try_start: bool = False) -> None:
         """Attach welcomed agents whose worker is ready, in id order (ids are engine slots).
         Orchestrated, others than those expected only at a try's start (docs/runtime.md)."""
-        expected = self.expected if self.config.orchestrated and not try_start else None
-        while (agent := self.admission.next_to_attach(self.engine.n_agents, expected)) is not None:
+        only_expected = self.config.orchestrated and not try_start
+        while (agent := self.admission.next_to_attach(self.engine.n_agents, only_expected)) is not None:
             self.core.add_agent(agent.colour)  # its first tick begins a try
             self.admission.attach(agent)
-            self.expected.discard(agent.label)
             agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
             self._event("attached", agent)
 
