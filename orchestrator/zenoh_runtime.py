@@ -165,12 +165,11 @@ class ZenohRuntime:
         """What a replay needs of an agent attached by hand: its learner, lineage and the tables
         it joined with (asked of its worker, saved in the run folder); the journal's fields."""
         try:
-            answer = ask(self.session, self.keys.policy(event.agent), m.encode(m.PolicyGet(None, origin=True)), 10.0)
-            reply = None if answer is None else m.decode(answer, m.Policy)
+            reply = self._ask_policy(event.agent, m.PolicyGet(None, origin=True), 10.0, watched=False)
         except m.ProtocolError:
             reply = None
-        if reply is None:
-            return {"tables": None}  # gone already, or no answer: the journal says so
+        if not isinstance(reply, m.Policy):
+            return {"tables": None}  # gone already, refused or no answer: the journal says so
         self._learners[event.agent] = LearnerSpec.from_dict(reply.learner)
         path = self.run_dir / "attached" / f"agent-{event.agent}.npz"
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -253,15 +252,22 @@ class ZenohRuntime:
     def policy(self, agent: int, timeout: float = 10.0, world: int | None = None) -> np.ndarray:
         """The current tables of a live agent, (batch, n_obs, n_actions) (or of one world), asked
         from its worker."""
-        answer = ask(self.session, self.keys.policy(agent), m.encode(m.PolicyGet(world)), timeout,
-                     self.check_processes)
-        self.check_processes()
-        if answer is not None:
-            reply = m.decode(answer, m.Policy, m.Failed)
-            if isinstance(reply, m.Failed):
-                raise RuntimeFailure(f"agent {agent} refused to give its policy: {reply.reason}")
-            return reply.tables()
-        raise RuntimeFailure(f"agent {agent} did not answer a policy request within {timeout:g} s")
+        reply = self._ask_policy(agent, m.PolicyGet(world), timeout)
+        if isinstance(reply, m.Failed):
+            raise RuntimeFailure(f"agent {agent} refused to give its policy: {reply.reason}")
+        if reply is None:
+            raise RuntimeFailure(f"agent {agent} did not answer a policy request within {timeout:g} s")
+        return reply.tables()
+
+    def _ask_policy(self, agent: int, request: m.PolicyGet, timeout: float,
+                    watched: bool = True) -> m.Policy | m.Failed | None:
+        """An agent's worker's answer to `request` (None: no answer in time); ProcessDied when a
+        process died meanwhile, if `watched`."""
+        alive = self.check_processes if watched else None
+        answer = ask(self.session, self.keys.policy(agent), m.encode(request), timeout, alive)
+        if alive is not None:
+            alive()
+        return None if answer is None else m.decode(answer, m.Policy, m.Failed)
 
     def close(self) -> None:
         """Shut the world down (its agents save and exit), then reap every process.  After a
