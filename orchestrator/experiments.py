@@ -15,8 +15,7 @@ learning included); with one, over that seed's independent learned replicas.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -30,7 +29,7 @@ from .curriculum import Curriculum, load_curriculum, random_placement
 from .evaluation import Population, evaluate
 from .runtime import RuntimeFactory, in_process
 from .stats import Interval, mean_interval
-from .training import DEFAULT_LEARNER, DEFAULT_TRY_TICKS, RunConfig, TrainResult, train
+from .training import DEFAULT_LEARNER, DEFAULT_TRY_TICKS, Curve, RunConfig, TrainResult, train
 
 AGENTS = (2, 4, 8, 16, 20)
 CUBES = (2, 4, 6, 8, 10)
@@ -84,13 +83,6 @@ FULL = Scale(1, 140_000, 32, 100, 1000, 1_600_000, 100_000, 8, 16,
              tuple((a, c) for c in CUBES for a in AGENTS), GROUPS, 1000)
 QUICK = Scale(10, 4_000, 8, 20, 500, 16_000, 2_000, 4, 4, ((2, 2), (8, 4), (20, 10)), ((4, 4), (8, 4)), 500)
 
-Progress = Callable[[str], None]
-
-
-def _quiet(_: str) -> None:
-    pass
-
-
 def paper_curriculum(scale: Scale) -> Curriculum:
     """The reconstructed paper curriculum (tries scaled), then 8x8 learning."""
     paper = load_curriculum("paper")
@@ -136,113 +128,151 @@ def over_seeds(values: list[Interval]) -> dict:
             "per_seed": [v.mean for v in values]}
 
 
-# ---------------------------------------------------------------- Table 2
+# ---------------------------------------------------------------- units of work
+#
+# Each experiment is a list of units, each a pure function of its key (its run seeds are derived
+# from the key), so that units run in any order, in any process or on any machine, and give the
+# same pieces; `assemble` joins the pieces, in the order of the seeds, into the experiment's
+# result.  `orchestrator.sweep` runs the units (one after another, over processes, or one share
+# of them) and joins them.
+
+NAMES = ("table2", "fig2", "fig3", "fig4", "tune")
+GRIDS = ("fixed-2a2c", "random", "heuristic", "learned-in-group")
 
 
-def table2(seeds: list[int], scale: Scale, progress: Progress = _quiet, runtimes: RuntimeFactory = in_process) -> dict:
-    """Four grids over the Table 2 cells: the 2a2c policies fixed, random policies, a
-    hand-written policy of the same perception (the ceiling), and policies learned further in
-    each group then fixed.  The groups grow by cloning from the 2a2c pairs as the curriculum
-    leaves them: the later 8x8 learning makes them better at 2a2c but worse with more cubes,
-    where the sparse groups, whose fusions are rare, could not make up for it (docs/results.md)."""
-    grids = {"fixed-2a2c": {}, "random": {}, "heuristic": {}, "learned-in-group": {}}
-    heuristic = heuristic_tables()
-    for seed in seeds:
-        progress(f"seed {seed}: learning 2a2c policies ({paper_curriculum(scale).total_ticks} ticks)")
-        learned = learn_2a2c(seed, scale, runtimes=runtimes).tables
-        progress(f"seed {seed}: the same pairs, the curriculum alone")
-        curriculum_learned = learn_2a2c(seed, scale, curriculum_only=True, runtimes=runtimes).tables
-        for agents, cubes in scale.cells:
-            progress(f"seed {seed}: {agents} agents, {cubes} cubes")
-            cell = (agents, cubes)
-            for grid, tables in (("fixed-2a2c", learned), ("random", None), ("heuristic", heuristic)):
-                grids[grid].setdefault(cell, []).append(measure(seed, scale, agents, cubes, tables, runtimes))
-            grown = learn_in_group(seed, scale, agents, cubes, curriculum_learned, scale.group_ticks(agents),
-                                   scale.group_batch, runtimes=runtimes).tables
-            grids["learned-in-group"].setdefault(cell, []).append(measure(seed, scale, agents, cubes, grown,
-                                                                          runtimes))
-    cells = []
-    for grid, values in grids.items():
-        for (agents, cubes), per_seed in values.items():
-            cells.append({"grid": grid, "agents": agents, "cubes": cubes, **over_seeds(per_seed),
-                          "paper": PAPER_TABLE2[(agents, cubes)], "seeds": list(seeds)})
-    return {"experiment": "table2", "cells": cells,
-            "budgets": {"2a2c_ticks": paper_curriculum(scale).total_ticks,
-                        "grown_from_ticks": paper_curriculum(replace(scale, then_ticks=0)).total_ticks,
-                        "group_agent_ticks": scale.group_agent_ticks,
-                        "group_ticks": {str(a): scale.group_ticks(a) for a in sorted({a for a, _ in scale.cells})},
-                        "series": scale.series, "series_ticks": scale.series_ticks}}
+@dataclass(frozen=True)
+class Settings:
+    """What an experiment is: its name, its seeds, its budgets, and tune's grid."""
+
+    name: str
+    seeds: tuple[int, ...]
+    scale: Scale
+    alphas: tuple[float, ...] = ()
+    betas: tuple[float, ...] = ()
+    quick: bool = False
+    """`scale` is the quick setting (a record for the results; the units do not read it)."""
 
 
-# ---------------------------------------------------------------- curves
+@dataclass(frozen=True)
+class Unit:
+    """One independent piece of an experiment's work."""
+
+    key: tuple
+    """What it plays, as JSON scalars: (seed, agents, cubes) for a Table 2 cell..."""
+    cost: float
+    """Its agent-ticks of play, an estimate for progress and for sharing the work out."""
+    label: str
 
 
-def _curve_points(curves: list, label: str, after: int = 0) -> list[dict]:
-    """One point per window, over seeds: each curve is one seed's Curve (mean over its worlds)."""
-    return [{"curve": label, "tick": tick, **over_seeds([c.efficiency[i] for c in curves])}
-            for i, tick in enumerate(curves[0].ticks) if tick > after]
+Memo = dict
+"""Learned 2a2c tables by (seed, curriculum_only) within one process: every unit of a seed needs them."""
 
 
-def fig2(seeds: list[int], scale: Scale, progress: Progress = _quiet, runtimes: RuntimeFactory = in_process) -> dict:
-    """2 agents, 2 cubes, 8x8: the curriculum then learning on 8x8, against learning on 8x8
-    from scratch for as many ticks in all."""
+def units(settings: Settings) -> list[Unit]:
+    """The units of an experiment, in the order one process plays them."""
+    s, name = settings.scale, settings.name
+    pair = 2 * paper_curriculum(s).total_ticks * s.train_batch  # agent-ticks of one 2a2c learning
+    measure_cost = s.series * s.series_ticks
+    if name == "table2":
+        return [Unit((seed, a, c), a * (4 * measure_cost + s.group_ticks(a) * s.group_batch),
+                     f"seed {seed}: {a} agents, {c} cubes") for seed in settings.seeds for a, c in s.cells]
+    if name == "fig2":
+        return [Unit((seed, curve), pair, f"seed {seed}: {curve}") for seed in settings.seeds
+                for curve in ("incremental", "raw")]
+    if name in ("fig3", "fig4"):
+        labels = ("scratch", "cloned") if name == "fig4" else ("scratch",)
+        return [Unit((seed, a, c, label), a * s.curve_ticks * s.curve_batch, f"seed {seed}: {a}a{c}c {label}")
+                for seed in settings.seeds for a, c in s.groups for label in labels]
+    if name == "tune":
+        return [Unit((alpha, beta, seed), pair + 2 * measure_cost, f"alpha {alpha:g}, beta {beta:g}, seed {seed}")
+                for alpha in settings.alphas for beta in settings.betas for seed in settings.seeds]
+    raise ValueError(f"no experiment {name!r}")
+
+
+def play(settings: Settings, key: tuple, runtimes: RuntimeFactory = in_process, memo: Memo | None = None) -> dict:
+    """The piece of one unit: plain data (JSON), the same wherever it is played."""
+    s, memo = settings.scale, {} if memo is None else memo
+
+    def learned(seed: int, curriculum_only: bool = False) -> PolicyTables:
+        if (seed, curriculum_only) not in memo:
+            memo[seed, curriculum_only] = learn_2a2c(seed, s, curriculum_only=curriculum_only,
+                                                     runtimes=runtimes).tables
+        return memo[seed, curriculum_only]
+
+    if settings.name == "table2":
+        seed, agents, cubes = key
+        grown = learn_in_group(seed, s, agents, cubes, learned(seed, curriculum_only=True), s.group_ticks(agents),
+                               s.group_batch, runtimes=runtimes).tables
+        fixed = {"fixed-2a2c": learned(seed), "random": None, "heuristic": heuristic_tables(),
+                 "learned-in-group": grown}
+        return {grid: asdict(measure(seed, s, agents, cubes, fixed[grid], runtimes)) for grid in GRIDS}
+    if settings.name == "fig2":
+        seed, curve = key
+        return _curve_piece(train(_fig2_config(seed, s, curve), runtimes).curve)
+    if settings.name in ("fig3", "fig4"):
+        seed, agents, cubes, label = key
+        start = learned(seed) if label == "cloned" else None
+        return _curve_piece(learn_in_group(seed, s, agents, cubes, start, s.curve_ticks, s.curve_batch,
+                                           runtimes=runtimes).curve)
+    alpha, beta, seed = key
+    spec = LearnerSpec("olpomdp", {"alpha": alpha, "beta": beta})
+    return asdict(measure(seed, s, 2, 2, learn_2a2c(seed, s, spec, runtimes=runtimes).tables, runtimes))
+
+
+def assemble(settings: Settings, pieces: dict[tuple, dict]) -> dict:
+    """The experiment's result from the pieces of all its units."""
+    s, seeds, name = settings.scale, settings.seeds, settings.name
+    if name == "table2":
+        cells = [{"grid": grid, "agents": a, "cubes": c,
+                  **over_seeds([Interval(**pieces[seed, a, c][grid]) for seed in seeds]),
+                  "paper": PAPER_TABLE2[(a, c)], "seeds": list(seeds)} for grid in GRIDS for a, c in s.cells]
+        return {"experiment": "table2", "cells": cells,
+                "budgets": {"2a2c_ticks": paper_curriculum(s).total_ticks,
+                            "grown_from_ticks": paper_curriculum(replace(s, then_ticks=0)).total_ticks,
+                            "group_agent_ticks": s.group_agent_ticks,
+                            "group_ticks": {str(a): s.group_ticks(a) for a in sorted({a for a, _ in s.cells})},
+                            "series": s.series, "series_ticks": s.series_ticks}}
+    if name == "fig2":
+        total = paper_curriculum(s).total_ticks
+        curriculum_ticks = total - s.then_ticks
+        points = (_curve_points([pieces[seed, "incremental"] for seed in seeds], "incremental", curriculum_ticks)
+                  + _curve_points([pieces[seed, "raw"] for seed in seeds], "raw"))
+        return {"experiment": "fig2", "points": points, "curriculum_ticks": curriculum_ticks, "ticks": total,
+                "seeds": list(seeds)}
+    if name in ("fig3", "fig4"):
+        labels = ("scratch", "cloned") if name == "fig4" else ("scratch",)
+        points = [p for a, c in s.groups for label in labels
+                  for p in _curve_points([pieces[seed, a, c, label] for seed in seeds], f"{a}a{c}c {label}")]
+        return {"experiment": name, "points": points, "ticks": s.curve_ticks, "seeds": list(seeds)}
+    rows = [{"alpha": alpha, "beta": beta,
+             **over_seeds([Interval(**pieces[alpha, beta, seed]) for seed in seeds]), "seeds": list(seeds)}
+            for alpha in settings.alphas for beta in settings.betas]
+    return {"experiment": "tune", "rows": rows, "ticks": paper_curriculum(s).total_ticks}
+
+
+def run(settings: Settings, runtimes: RuntimeFactory = in_process) -> dict:
+    """An experiment played in this process, one unit after another."""
+    memo: Memo = {}
+    return assemble(settings, {u.key: play(settings, u.key, runtimes, memo) for u in units(settings)})
+
+
+def _fig2_config(seed: int, scale: Scale, curve: str) -> RunConfig:
+    """fig2's two runs of a seed: the curriculum then 8x8 learning, or 8x8 from scratch for as
+    many ticks in all, in tries as long as the curriculum's last ones if they fit."""
     incremental = paper_curriculum(scale)
-    curriculum_ticks = incremental.total_ticks - scale.then_ticks
+    if curve == "incremental":
+        return RunConfig(incremental, derived_seed(seed, 4), scale.train_batch, window=scale.window)
     total = incremental.total_ticks
-    curves = {"incremental": [], "raw": []}
-    for seed in seeds:
-        progress(f"seed {seed}: curriculum then 8x8 ({total} ticks)")
-        config = RunConfig(incremental, derived_seed(seed, 4), scale.train_batch, window=scale.window)
-        curves["incremental"].append(train(config, runtimes).curve)
-        progress(f"seed {seed}: 8x8 from scratch ({total} ticks)")
-        try_ticks = math.gcd(total, scale.try_ticks)  # tries as long as the curriculum's last ones, if they fit
-        raw = RunConfig(random_placement(8, 8, 2, 2, try_ticks, total // try_ticks), derived_seed(seed, 4),
-                        scale.train_batch,
-                        window=scale.window)
-        curves["raw"].append(train(raw, runtimes).curve)
-    points = (_curve_points(curves["incremental"], "incremental", after=curriculum_ticks)
-              + _curve_points(curves["raw"], "raw"))
-    return {"experiment": "fig2", "points": points, "curriculum_ticks": curriculum_ticks, "ticks": total,
-            "seeds": list(seeds)}
+    try_ticks = math.gcd(total, scale.try_ticks)
+    return RunConfig(random_placement(8, 8, 2, 2, try_ticks, total // try_ticks), derived_seed(seed, 4),
+                     scale.train_batch, window=scale.window)
 
 
-def groups(seeds: list[int], scale: Scale, cloned: bool, scratch: bool, progress: Progress = _quiet,
-           runtimes: RuntimeFactory = in_process) -> dict:
-    """Efficiency while learning in larger groups on 10x10: from scratch and/or from copies
-    of the 2a2c policies (the paper's Figures 3 and 4)."""
-    curves: dict[str, list] = {}
-    for seed in seeds:
-        learned = None
-        if cloned:
-            progress(f"seed {seed}: learning 2a2c policies")
-            learned = learn_2a2c(seed, scale, runtimes=runtimes).tables
-        for agents, cubes in scale.groups:
-            for start, label in ((None, "scratch"), (learned, "cloned")):
-                if (label == "scratch" and not scratch) or (label == "cloned" and not cloned):
-                    continue
-                progress(f"seed {seed}: {agents}a{cubes}c from {label} ({scale.curve_ticks} ticks)")
-                curve = learn_in_group(seed, scale, agents, cubes, start, scale.curve_ticks, scale.curve_batch,
-                                       runtimes=runtimes).curve
-                curves.setdefault(f"{agents}a{cubes}c {label}", []).append(curve)
-    points = [p for label, cs in curves.items() for p in _curve_points(cs, label)]
-    return {"experiment": "groups", "points": points, "ticks": scale.curve_ticks, "seeds": list(seeds)}
+def _curve_piece(curve: Curve) -> dict:
+    return {"ticks": list(curve.ticks), "efficiency": [asdict(e) for e in curve.efficiency]}
 
 
-# ---------------------------------------------------------------- tuning
-
-
-def tune(seeds: list[int], scale: Scale, alphas: list[float], betas: list[float],
-         progress: Progress = _quiet, runtimes: RuntimeFactory = in_process) -> dict:
-    """OLPOMDP's alpha and beta: 2a2c learned through the curriculum, measured fixed in the
-    Table 2 setting (10x10, 2 agents, 2 cubes)."""
-    rows = []
-    for alpha in alphas:
-        for beta in betas:
-            spec = LearnerSpec("olpomdp", {"alpha": alpha, "beta": beta})
-            per_seed = []
-            for seed in seeds:
-                progress(f"alpha {alpha:g}, beta {beta:g}, seed {seed}")
-                learned = learn_2a2c(seed, scale, spec, runtimes=runtimes).tables
-                per_seed.append(measure(seed, scale, 2, 2, learned, runtimes))
-            rows.append({"alpha": alpha, "beta": beta, **over_seeds(per_seed), "seeds": list(seeds)})
-    return {"experiment": "tune", "rows": rows, "ticks": paper_curriculum(scale).total_ticks}
+def _curve_points(curves: list[dict], label: str, after: int = 0) -> list[dict]:
+    """One point per window, over seeds: each curve is one seed's piece (means over its worlds)."""
+    return [{"curve": label, "tick": tick, **over_seeds([Interval(**c["efficiency"][i]) for c in curves])}
+            for i, tick in enumerate(curves[0]["ticks"]) if tick > after]

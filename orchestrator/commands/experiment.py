@@ -1,29 +1,28 @@
-"""`igrl experiment NAME`: the paper's experiments (table2, fig2, fig3, fig4, tune), each
-writing a folder: the exact command, the seeds, the curriculum used, every measured point as
-JSON and CSV, a summary, and PNG figures with intervals."""
+"""`igrl experiment NAME`: the paper's experiments (table2, fig2, fig3, fig4, tune), a shell
+over `orchestrator.experiment_run`: the arguments into an ExperimentConfig, the run, the
+summary or JSON; `merge` joins the folders of an experiment's shares, `replot` draws a
+folder's figures again."""
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import shlex
 import sys
-import time
-from dataclasses import replace
 from pathlib import Path
 
 from protocol.arguments import int_in
-from protocol.provenance import provenance
 
 from .. import experiments as ex
-from ..checks import UsageError, check_output, finite_json
-from ..curriculum import to_toml
+from ..checks import UsageError
+from ..experiment_run import ExperimentConfig, merge_experiments, run_experiment, summary
 from ..figures import draw
-from ..runtime import in_process
+from ..sweep import Share
 from .common import emit
 
-NAMES = ("table2", "fig2", "fig3", "fig4", "tune", "replot")
+EXIT_INTERRUPTED = 130
+
+NAMES = (*ex.NAMES, "merge", "replot")
 ABOUT = """experiments (budgets per seed; times measured on a 2-core machine, one core, docs/results.md):
   table2  Table 2: the 25 cells of 2-20 agents and 2-10 cubes on 10x10, each measured fixed over 100
           series of 1000 ticks, four ways: the 2a2c pairs of the curriculum (32 per seed), random
@@ -37,7 +36,11 @@ ABOUT = """experiments (budgets per seed; times measured on a 2-core machine, on
           10 seeds 1,016 s.
   tune    OLPOMDP's alpha x beta grid (--alphas, --betas): 2a2c through the curriculum, measured
           fixed in the Table 2 setting.  15 points, 3 seeds 241 s.
+  merge   join the folders of an experiment's shares (--shard K/N) into one: igrl experiment merge
+          DIR... --out OUT writes what one run would have.
   replot  draw the figures of an existing --out folder again.
+Seeds and cells run side by side over --jobs processes (default: every core), with the numbers of
+--jobs 1; a stopped run goes on from its finished units when run again with the same --out.
 --quick runs each in seconds with small budgets: a smoke test, its numbers not comparable with the
 paper's."""
 
@@ -46,7 +49,9 @@ def add_parsers(sub, formatter) -> None:
     keeps_epilog = type("Formatter", (argparse.RawDescriptionHelpFormatter, formatter), {})  # ABOUT as written
     p = sub.add_parser("experiment", formatter_class=keeps_epilog, epilog=ABOUT,
                        help="the paper's experiments, with figures")
-    p.add_argument("name", choices=NAMES, help="which experiment (replot: draw the figures of --out again)")
+    p.add_argument("name", choices=NAMES, help="which experiment (merge: join shares; replot: draw the figures of "
+                   "--out again)")
+    p.add_argument("folders", nargs="*", metavar="DIR", help="merge: the folders of the shares")
     p.add_argument("--seeds", default="1", help="seeds: a list (1,2,3) or a range (1-10); one replication each")
     p.add_argument("--quick", action="store_true", help="small budgets: runs in under a minute (a smoke test)")
     p.add_argument("--out", help="folder to write (default runs/experiments/NAME, or NAME-quick)")
@@ -57,6 +62,10 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--runtime", choices=("in-process", "zenoh"), default="in-process",
                    help="where the worlds and learners run: in this process, or as a world service and one "
                         "worker process per agent over zenoh on loopback (the same numbers; logs in OUT/processes/)")
+    p.add_argument("--jobs", type=int_in(1), help="processes playing seeds and cells side by side (default: the "
+                   "machine's cores); the same numbers")
+    p.add_argument("--shard", type=share_of, metavar="K/N", help="play share K of N of the experiment's units "
+                   "(for a job array; join the shares' folders with igrl experiment merge)")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=experiment)
@@ -85,98 +94,53 @@ def numbers_of(text: str, option: str, low: float, high: float) -> list[float]:
     return values
 
 
+def share_of(text: str) -> Share:
+    index, _, count = text.partition("/")
+    try:
+        share = Share(int(index), int(count))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected K/N, share K of N, like 2/4") from None
+    if not 1 <= share.index <= share.count:
+        raise argparse.ArgumentTypeError(f"{text!r}: K/N with 1 <= K <= N")
+    return share
+
+
 def experiment(args: argparse.Namespace) -> int:
-    folder = Path(args.out or f"runs/experiments/{args.name}{'-quick' if args.quick else ''}")
-    alphas = numbers_of(args.alphas, "--alphas", 0.0, 1e6)  # checked for every experiment, used by tune
-    betas = numbers_of(args.betas, "--betas", 0.0, 1.0)
-    if args.name != "replot" and (folder / "results.json").exists():
-        raise UsageError(f"--out {folder}: holds the results of an earlier run; choose another --out, or remove "
-                         "the folder to run it again")
-    check_output(str(folder / "results.json"), "--out")
+    command = shlex.join(["igrl", *sys.argv[1:]])
+    if args.folders and args.name != "merge":
+        raise UsageError(f"{' '.join(args.folders)}: only igrl experiment merge takes folders")
     if args.name == "replot":
+        folder = Path(args.out or "runs/experiments/replot")
+        if not (folder / "results.json").is_file():
+            raise UsageError(f"--out {folder}: holds no results.json to draw (the folder of a finished experiment)")
         result = json.loads((folder / "results.json").read_text())
         paths, missing = draw(result, folder)
         print(missing or "\n".join(str(p) for p in paths))
         return 0 if not missing else 1
-    seeds = seeds_of(args.seeds)
-    scale = ex.QUICK if args.quick else ex.FULL
-    if args.try_ticks is not None:
-        scale = replace(scale, try_ticks=args.try_ticks)
-        if scale.then_ticks % scale.try_ticks or scale.curve_ticks % scale.try_ticks:
-            raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and {scale.curve_ticks}")
-    progress = (lambda text: None) if args.quiet else (lambda text: print(f"{args.name}: {text}", file=sys.stderr,
-                                                                          flush=True))
-    runtimes = in_process
-    if args.runtime == "zenoh":
-        from ..zenoh_runtime import OverZenoh
-
-        runtimes = OverZenoh(folder / "processes")
-    began = time.perf_counter()
-    if args.name == "table2":
-        result = ex.table2(seeds, scale, progress, runtimes)
-    elif args.name == "fig2":
-        result = ex.fig2(seeds, scale, progress, runtimes)
-    elif args.name in ("fig3", "fig4"):
-        result = ex.groups(seeds, scale, cloned=args.name == "fig4", scratch=True, progress=progress,
-                           runtimes=runtimes)
-        result["experiment"] = args.name
+    if args.name == "merge":
+        if not args.out:
+            raise UsageError("merge: --out names the folder to write")
+        result, missing = merge_experiments([Path(f) for f in args.folders], Path(args.out), command)
+        emit(args, result, summary(result) + f"\n\nwritten to {args.out}/" + (f"\n{missing}" if missing else ""))
+        return 0
+    config = ExperimentConfig(args.name, tuple(seeds_of(args.seeds)), args.quick, args.out and Path(args.out),
+                              tuple(numbers_of(args.alphas, "--alphas", 0.0, 1e6)),
+                              tuple(numbers_of(args.betas, "--betas", 0.0, 1.0)), args.try_ticks, args.runtime,
+                              args.jobs, args.shard, command)
+    report = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    try:
+        result, missing = run_experiment(config, report)
+    except KeyboardInterrupt:
+        print(f"igrl experiment: interrupted; the units it finished are kept in {config.folder()}/units.jsonl: "
+              "the same command goes on from them", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if config.share is not None:
+        units = f"{result['units']} unit{'s' if result['units'] != 1 else ''}"
+        text = (f"{args.name}: share {config.share} done, {units} in {result['folder']}/; join the shares' folders "
+                "with: igrl experiment merge DIR... --out OUT")
     else:
-        result = ex.tune(seeds, scale, alphas, betas, progress, runtimes)
-    result.update({"seeds": seeds, "quick": args.quick, "try_ticks": scale.try_ticks, "runtime": args.runtime,
-                   "seconds": round(time.perf_counter() - began, 1),
-                   "command": shlex.join(["igrl", *sys.argv[1:]]), "provenance": provenance()})
-    write_folder(folder, result, scale)
-    paths, missing = draw(result, folder)
-    result["figures"] = [str(p) for p in paths]
-    (folder / "results.json").write_text(json.dumps(finite_json(result), indent=2, allow_nan=False))
-    text = summary(result) + f"\n\nwritten to {folder}/" + (f"\n{missing}" if missing else "")
+        text = summary(result) + f"\n\nwritten to {config.folder()}/" + (f"\n{missing}" if missing else "")
     emit(args, result, text)
     return 0
 
 
-def write_folder(folder: Path, result: dict, scale: ex.Scale) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "command.txt").write_text(result["command"] + "\n")
-    (folder / "seeds.json").write_text(json.dumps(result["seeds"]) + "\n")
-    (folder / "curriculum.toml").write_text(to_toml(ex.paper_curriculum(scale)))
-    (folder / "results.json").write_text(json.dumps(finite_json(result), indent=2, allow_nan=False))
-    rows = result.get("cells") or result.get("points") or result.get("rows") or []
-    with open(folder / "results.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["empty"])
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ";".join(map(str, v)) if isinstance(v, list) else v for k, v in row.items()})
-    (folder / "summary.txt").write_text(summary(result) + "\n")
-
-
-def _interval(row: dict) -> str:
-    return f"{row['mean']:.1f}" + (f" [{row['ci95'][0]:.1f}, {row['ci95'][1]:.1f}]" if row["ci95"] else "")
-
-
-def summary(result: dict) -> str:
-    """The results as text tables beside the paper's numbers."""
-    kind = result["experiment"]
-    lines = [f"{kind}, seeds {result['seeds']}, {result['seconds']} s", ""]
-    if result.get("quick"):
-        lines[1:1] = ["--quick: small budgets, a smoke test; these numbers are not comparable with the paper's", ""]
-    if kind == "table2":
-        for grid in ("fixed-2a2c", "random", "heuristic", "learned-in-group"):
-            cells = {(c["agents"], c["cubes"]): c for c in result["cells"] if c["grid"] == grid}
-            agents = sorted({a for a, _ in cells})
-            lines.append(f"{grid}: fusions per 1000 ticks, mean [95% CI] (paper's Table 2 in parentheses)")
-            lines.append("cubes \\ agents  " + "".join(f"{a:>26}" for a in agents))
-            for cubes in sorted({c for _, c in cells}):
-                row = "".join(f"{_interval(cells[a, cubes]) + ' (' + str(cells[a, cubes]['paper']) + ')':>26}"
-                              if (a, cubes) in cells else f"{'-':>26}" for a in agents)
-                lines.append(f"{cubes:>14}  {row}")
-            lines.append("")
-    elif kind == "tune":
-        lines.append("alpha  beta   2a2c fusions per 1000 ticks, 10x10, fixed")
-        lines += [f"{r['alpha']:>5g} {r['beta']:>5g}   {_interval(r)}" for r in result["rows"]]
-    else:
-        for label in dict.fromkeys(p["curve"] for p in result["points"]):
-            points = [p for p in result["points"] if p["curve"] == label]
-            shown = points[:: max(1, len(points) // 8)]
-            shown += [points[-1]] if shown[-1] is not points[-1] else []  # the last point, once
-            lines.append(f"{label}: " + ", ".join(f"{p['tick']}: {_interval(p)}" for p in shown))
-    return "\n".join(lines).rstrip()

@@ -18,9 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import orchestrator.commands.experiment as experiment_command
 from orchestrator import experiments as ex
-from orchestrator import stats
+from orchestrator import stats, sweep
 from orchestrator.cli import main
 from orchestrator.runtime import in_process
 
@@ -106,12 +105,13 @@ class Recording:
 
 
 def run_quick(name: str, seeds: str, out: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[dict, list[Played]]:
-    """`igrl experiment NAME --quick --seeds SEEDS --json`, in this process, and every runtime it made."""
+    """`igrl experiment NAME --quick --seeds SEEDS --json --jobs 1`, in this process, and every runtime it made."""
     recording = Recording()
-    monkeypatch.setattr(experiment_command, "in_process", recording)
+    monkeypatch.setattr(sweep, "in_process", recording)
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
-        status = main(["experiment", name, "--quick", "--seeds", seeds, "--json", "--quiet", "--out", str(out)])
+        status = main(["experiment", name, "--quick", "--seeds", seeds, "--json", "--quiet", "--jobs", "1",
+                       "--out", str(out)])
     assert status == 0
     result = json.loads(printed.getvalue())
     assert json.loads((out / "results.json").read_text())["cells" if name == "table2" else "points"] == \

@@ -21,15 +21,16 @@ def test_fig2_quick_over_processes_gives_the_in_process_points(tmp_path):
     local, remote = (json.loads((tmp_path / r / "results.json").read_text()) for r in ("in-process", "zenoh"))
     assert remote["runtime"] == "zenoh" and local["runtime"] == "in-process"
     assert remote["points"] == local["points"] and len(local["points"]) > 10
-    assert (tmp_path / "zenoh" / "processes" / "x0" / "logs" / "world.log").is_file()
+    assert (tmp_path / "zenoh" / "processes" / "u0-0" / "logs" / "world.log").is_file()
 
 
 def test_a_table2_cell_over_processes_gives_the_in_process_numbers(tmp_path):
     """Learning 2a2c, growing a group by cloning, measuring fixed and random policies: every
     part of a Table 2 cell over processes."""
     scale = replace(ex.QUICK, cells=((4, 2),), series=6, group_agent_ticks=4000)
-    local = ex.table2([3], scale)
-    remote = ex.table2([3], scale, runtimes=OverZenoh(tmp_path))
+    settings = ex.Settings("table2", (3,), scale)
+    local = ex.run(settings)
+    remote = ex.run(settings, runtimes=OverZenoh(tmp_path))
     assert remote["cells"] == local["cells"]
     learned = [c["mean"] for c in local["cells"] if c["grid"] in ("fixed-2a2c", "learned-in-group")]
     assert all(v > 0 for v in learned)

@@ -1,0 +1,196 @@
+"""Experiments over several processes, in shares and after a stop (issue 15, point 1), as a user
+runs them: `igrl experiment ... --jobs 2`, `--shard K/N` then `igrl experiment merge`, and a
+run interrupted or with a process of its pool killed, then the same command again.  Each ends
+with exactly the numbers of the same experiment played in one process, one unit after another."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from orchestrator import experiments as ex
+from orchestrator.experiment_run import ExperimentConfig
+from orchestrator.sweep import Share, share_of
+
+IGRL = Path(sys.executable).with_name("igrl")
+SEEDS = "1-3"
+NUMBERS = ("cells", "points", "rows")
+
+
+def igrl(*args, check: bool = True) -> subprocess.CompletedProcess:
+    proc = subprocess.run([str(IGRL), *map(str, args)], capture_output=True, text=True, timeout=600)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def numbers(folder: Path) -> dict:
+    result = json.loads((folder / "results.json").read_text())
+    return {k: result[k] for k in NUMBERS if k in result}
+
+
+@pytest.fixture(scope="module")
+def one_process(tmp_path_factory) -> dict:
+    """table2 --quick over three seeds, one unit after another in one process."""
+    folder = tmp_path_factory.mktemp("one") / "table2"
+    igrl("experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", "1", "--quiet", "--out", folder)
+    return numbers(folder)
+
+
+def test_two_jobs_give_the_numbers_of_one_and_say_how_far_they_are(one_process, tmp_path):
+    proc = igrl("experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", "2", "--out", tmp_path / "t")
+    assert numbers(tmp_path / "t") == one_process
+    assert "9 units on 2 processes" in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "% of the work" in line]
+    assert len(lines) == 9 and lines[-1].startswith("table2: 9/9 units, 100% of the work, 0 s left")
+
+
+@pytest.mark.parametrize("name", ["fig4", "tune"])
+def test_curves_and_the_grid_over_two_jobs_equal_one(name, tmp_path):
+    tune = ("--alphas", "0.3,1", "--betas", "0.8") if name == "tune" else ()
+    for jobs in ("1", "2"):
+        igrl("experiment", name, "--quick", "--seeds", "1,2", "--jobs", jobs, "--quiet", *tune, "--out",
+             tmp_path / jobs)
+    assert numbers(tmp_path / "1") == numbers(tmp_path / "2")
+
+
+def test_shares_merged_equal_one_run(one_process, tmp_path):
+    shares = [tmp_path / f"share{k}" for k in (1, 2, 3)]
+    for k, folder in enumerate(shares, 1):
+        proc = igrl("experiment", "table2", "--quick", "--seeds", SEEDS, "--shard", f"{k}/3", "--jobs", "1",
+                    "--out", folder)
+        assert f"share {k}/3 done" in proc.stdout and not (folder / "results.json").exists()
+    igrl("experiment", "merge", *shares, "--out", tmp_path / "merged", "--quiet")
+    assert numbers(tmp_path / "merged") == one_process
+    merged = json.loads((tmp_path / "merged" / "results.json").read_text())
+    assert merged["merged_from"] == [str(s) for s in shares] and merged["figures"]
+    for name in ("summary.txt", "results.csv", "command.txt", "seeds.json", "curriculum.toml", "table2.png"):
+        assert (tmp_path / "merged" / name).stat().st_size > 0, name
+
+    missing = igrl("experiment", "merge", *shares[:2], "--out", tmp_path / "partial", check=False)
+    assert missing.returncode == 2 and "is a share missing" in missing.stderr
+    other = tmp_path / "other"
+    igrl("experiment", "table2", "--quick", "--seeds", "1", "--shard", "1/3", "--out", other)
+    mixed = igrl("experiment", "merge", *shares, other, "--out", tmp_path / "mixed", check=False)
+    assert mixed.returncode == 2 and "other settings" in mixed.stderr
+
+
+def test_every_unit_falls_in_exactly_one_share_and_shares_weigh_alike():
+    settings = ExperimentConfig("table2", (1, 2, 3, 4)).settings()
+    units = ex.units(settings)
+    for count in (1, 2, 3, 7, len(units), len(units) + 2):
+        shares = [share_of(units, Share(k, count)) for k in range(1, count + 1)]
+        keys = [u.key for share in shares for u in share]
+        assert sorted(keys) == sorted(u.key for u in units)
+        loads = [sum(u.cost for u in share) for share in shares]
+        biggest = max(u.cost for u in units)
+        assert max(loads) - min(loads) <= biggest  # greedy, costliest first: within one unit of each other
+        assert shares == [share_of(units, Share(k, count)) for k in range(1, count + 1)]  # the same on every host
+
+
+def started(folder: Path, jobs: str) -> subprocess.Popen:
+    return subprocess.Popen([str(IGRL), "experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", jobs,
+                             "--out", str(folder)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_units(folder: Path, proc: subprocess.Popen, n: int) -> None:
+    """Until `n` units are in the folder's units file."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        path = folder / "units.jsonl"
+        if path.exists() and len(path.read_text().splitlines()) > n:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"no {n} units: {proc.poll()} {proc.stderr.read() if proc.poll() is not None else ''}")
+
+
+def children(pid: int) -> list[int]:
+    found = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    return [int(p) for p in found]
+
+
+def gone(pids: list[int]) -> bool:
+    """Whether the processes have exited, given a few seconds (the pool's resource tracker
+    exits once it sees its parent gone)."""
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        if not any(Path(f"/proc/{p}").exists() for p in pids):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def finished(proc: subprocess.Popen) -> tuple[int, str]:
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    return proc.returncode, err
+
+
+def test_an_interrupted_experiment_goes_on_from_its_finished_units(one_process, tmp_path):
+    folder = tmp_path / "t"
+    proc = started(folder, "2")
+    try:
+        wait_for_units(folder, proc, 1)
+        pool = children(proc.pid)
+        proc.send_signal(signal.SIGINT)
+        status, err = finished(proc)
+    finally:
+        proc.kill()
+    assert status == 130 and "Traceback" not in err, err
+    assert "the same command goes on from them" in err
+    assert pool and gone(pool)  # the pool went with it
+    done = len((folder / "units.jsonl").read_text().splitlines()) - 1
+    assert 1 <= done < 9 and not (folder / "results.json").exists()
+    again = igrl("experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", "2", "--out", folder)
+    assert f"{done} of 9 units were done by an earlier run" in again.stderr
+    assert numbers(folder) == one_process
+
+
+def test_a_killed_process_of_the_pool_stops_the_run_in_one_line_and_loses_nothing(one_process, tmp_path):
+    folder = tmp_path / "t"
+    proc = started(folder, "2")
+    try:
+        wait_for_units(folder, proc, 1)
+        pool = children(proc.pid)
+        os.kill(max(pool), signal.SIGKILL)  # a process of the pool (the resource tracker starts first)
+        status, err = finished(proc)
+    finally:
+        proc.kill()
+    assert status == 1 and "Traceback" not in err, err
+    assert gone(pool)
+    (line,) = [x for x in err.splitlines() if "error" in x]
+    assert "a process of the experiment's pool died" in line and "run the same command again" in line
+    igrl("experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", "2", "--quiet", "--out", folder)
+    assert numbers(folder) == one_process
+
+
+def test_a_unit_cut_short_by_a_kill_is_played_again(one_process, tmp_path):
+    folder = tmp_path / "t"
+    proc = started(folder, "1")
+    try:
+        wait_for_units(folder, proc, 2)
+        proc.kill()
+        proc.wait()
+    finally:
+        proc.kill()
+    units = folder / "units.jsonl"
+    text = units.read_text()
+    units.write_text(text[: text.rindex("\n", 0, len(text) - 1) + 1] + text.splitlines()[-1][:40])  # half a line
+    igrl("experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", "1", "--quiet", "--out", folder)
+    assert numbers(folder) == one_process
+
+
+def test_a_folder_of_another_experiment_is_refused(tmp_path):
+    igrl("experiment", "table2", "--quick", "--seeds", "1", "--shard", "1/2", "--out", tmp_path / "t")
+    proc = igrl("experiment", "table2", "--quick", "--seeds", "2", "--shard", "1/2", "--out", tmp_path / "t",
+                check=False)
+    assert proc.returncode == 2 and "holds units of another experiment or share" in proc.stderr
