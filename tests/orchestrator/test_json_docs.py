@@ -212,3 +212,12 @@ def test_experiments(tmp_path, name, extra):
     result = run_json("experiment", name, "--quick", "--quiet", "--out", tmp_path, *extra)
     check_against_docs(result, "igrl experiment NAME --json")
     assert strict_loads((tmp_path / "results.json").read_text()) == result
+
+
+def test_an_experiments_shares_and_their_merge(tmp_path):
+    shares = [tmp_path / "1", tmp_path / "2"]
+    for k, folder in enumerate(shares, 1):
+        check_against_docs(run_json("experiment", "fig2", "--quick", "--quiet", "--shard", f"{k}/2", "--out", folder),
+                           "igrl experiment NAME --shard K/N --json")
+    merged = run_json("experiment", "merge", *shares, "--quiet", "--out", tmp_path / "merged")
+    check_against_docs(merged, "igrl experiment NAME --json")
