@@ -107,6 +107,7 @@ class TabularPolicy:
     def _bind(self, table: np.ndarray, written=None, dirty=None, e=None, epoch=None, w=None, powers=None,
               alpha: float = 0.0, beta: float = 0.0) -> None:
         none_f, none_i = np.zeros(self.n), np.zeros(self.n, dtype=np.int64)
+        self._obs.flags.writeable = True  # for the kernel to take it writable; locked below
         self._kernel = _tabular.Tabular(
             self._MODE, self.n, self.n_obs, self.n_actions, alpha, beta, self._scale, table,
             np.zeros(0, dtype=bool) if written is None else written,
@@ -114,6 +115,12 @@ class TabularPolicy:
             none_f if e is None else e, none_i if epoch is None else epoch, none_f.copy() if w is None else w,
             np.ones(1) if powers is None else powers, self._prefix, self._obs, self._actions, self._pi,
             self._last_grad)
+        # The kernel indexes its table by the observations it keeps and lists the rows `written`
+        # marks: both locked against writes from outside (it writes through the buffers it took
+        # above), so none can make it read or write out of bounds.
+        self._obs.flags.writeable = False
+        if written is not None:
+            written.flags.writeable = False
 
     @property
     def theta(self) -> np.ndarray:

@@ -30,6 +30,8 @@ must follow to reproduce a run, checked by the reference model in tests/):
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import NamedTuple
 
 import numpy as np
@@ -61,7 +63,9 @@ class CubeWorld:
     """B cube worlds of one size and roster, stepped together.
 
     The state arrays (`grid`, `agent_cell`, `cube_cell`, ...) are bound to the compiled
-    kernel: read and write them in place, never rebind them."""
+    kernel, which trusts their contents (cells in range, a consistent grid): they are locked
+    (numpy's `writeable` flag off) except inside this class's own set-up, so that no write from
+    outside, public view or private array, can make the kernel read out of bounds."""
 
     kernels = _kernel  # the module whose Kernel runs the rules (the tests set its twin)
 
@@ -102,17 +106,32 @@ class CubeWorld:
 
     def _bind(self) -> None:
         """(Re)bind the kernel to the state arrays; needed whenever one is reallocated."""
-        self.kernel = self.kernels.Kernel(
-            self.width, self.height, self._grid, self._agent_cell, self._cube_cell,
-            self._cube_left_tick, self._cube_left_rank, self._agent_colour, self._agent_present,
-            self._cube_colour, self._inner, self._blank, self._cell_x, self._cell_y, self._seeds,
-            self._rules.fusion_needs_both_agent_colours, float(self._rules.fusion_reward),
-            int(self._rules.respawn_delay),
-        )
+        with self._unlocked():
+            self.kernel = self.kernels.Kernel(
+                self.width, self.height, self._grid, self._agent_cell, self._cube_cell,
+                self._cube_left_tick, self._cube_left_rank, self._agent_colour, self._agent_present,
+                self._cube_colour, self._inner, self._blank, self._cell_x, self._cell_y, self._seeds,
+                self._rules.fusion_needs_both_agent_colours, float(self._rules.fusion_reward),
+                int(self._rules.respawn_delay),
+            )
         self.shape = (self.batch, self.n_agents)  # of actions, rewards, perceptions
 
-    # The arrays the kernel holds, as read-only views: the kernel trusts their contents (cells in
-    # range, a consistent grid), so nothing outside this class writes them.
+    _STATE = ("_grid", "_agent_cell", "_cube_cell", "_cube_left_tick", "_cube_left_rank", "_agent_colour",
+              "_agent_present", "_cube_colour", "_inner", "_blank", "_cell_x", "_cell_y", "_seeds")
+
+    @contextmanager
+    def _unlocked(self) -> Iterator[None]:
+        """The state arrays writable for this class's own set-up, locked again after (the
+        kernel keeps writing through the buffers it took while they were writable)."""
+        for name in self._STATE:
+            getattr(self, name).flags.writeable = True
+        try:
+            yield
+        finally:
+            for name in self._STATE:  # the arrays now bound (add_agent reallocates some)
+                getattr(self, name).flags.writeable = False
+
+    # The arrays the kernel holds, as read-only views.
     rules = property(lambda self: self._rules)
     seeds = property(lambda self: _read_only(self._seeds))
     cell_x = property(lambda self: _read_only(self._cell_x),
@@ -174,21 +193,22 @@ class CubeWorld:
         present = np.flatnonzero(self._agent_present)
         agents = _match_by_colour(world_map.agents, present, self._agent_colour, "agents", agents_may_differ)
         cubes = _match_by_colour(world_map.cubes, np.arange(self.n_cubes), self._cube_colour, "cubes")
-        self._grid[:] = self._blank
-        self._agent_cell[:] = NOT_ON_GRID
-        for agent, p in agents:
-            cell = self.cell_of(p.x, p.y)
-            self._agent_cell[:, agent] = cell
-            self._grid[:, cell] = agent
-        for cube, p in cubes:
-            cell = self.cell_of(p.x, p.y)
-            self._cube_cell[:, cube] = cell
-            self._grid[:, cell] = CUBE_BASE + cube
-        for agent in sorted(set(present.tolist()) - {a for a, _ in agents}):
-            cells = np.empty(self.batch, dtype=np.int64)
-            self.kernel.random_cells(self.tick, agent, cells)
-            self._agent_cell[:, agent] = cells
-            self._grid[np.arange(self.batch), cells] = agent
+        with self._unlocked():
+            self._grid[:] = self._blank
+            self._agent_cell[:] = NOT_ON_GRID
+            for agent, p in agents:
+                cell = self.cell_of(p.x, p.y)
+                self._agent_cell[:, agent] = cell
+                self._grid[:, cell] = agent
+            for cube, p in cubes:
+                cell = self.cell_of(p.x, p.y)
+                self._cube_cell[:, cube] = cell
+                self._grid[:, cell] = CUBE_BASE + cube
+            for agent in sorted(set(present.tolist()) - {a for a, _ in agents}):
+                cells = np.empty(self.batch, dtype=np.int64)
+                self.kernel.random_cells(self.tick, agent, cells)
+                self._agent_cell[:, agent] = cells
+                self._grid[np.arange(self.batch), cells] = agent
 
     def place_randomly(self) -> None:
         """Spec 5's random placement in every world: cubes first, then agents, all distinct."""
@@ -207,7 +227,8 @@ class CubeWorld:
         self._agent_colour = np.append(self._agent_colour, np.int8(colour))
         self._agent_present = np.append(self._agent_present, True)
         self._agent_cell = np.ascontiguousarray(np.concatenate([self._agent_cell, cells[:, None]], axis=1))
-        self._grid[np.arange(self.batch), cells] = agent
+        with self._unlocked():
+            self._grid[np.arange(self.batch), cells] = agent
         self._bind()
         return agent
 
@@ -216,15 +237,17 @@ class CubeWorld:
         if not (0 <= agent < self.n_agents) or not self._agent_present[agent]:
             raise ValueError(f"no agent {agent} in the world")
         placed = self._agent_cell[:, agent] != NOT_ON_GRID
-        self._grid[np.flatnonzero(placed), self._agent_cell[placed, agent]] = EMPTY
-        self._agent_cell[:, agent] = NOT_ON_GRID
-        self._agent_present[agent] = False
+        with self._unlocked():
+            self._grid[np.flatnonzero(placed), self._agent_cell[placed, agent]] = EMPTY
+            self._agent_cell[:, agent] = NOT_ON_GRID
+            self._agent_present[agent] = False
 
     def resized(self, width: int, height: int, cube_colours) -> CubeWorld:
         """A world of another size and set of cubes, with these seeds, rules, tick and agent
         ids (absent ones stay absent); nothing is placed until a map or random placement."""
         world = CubeWorld(width, height, self.seeds, self.agent_colour, cube_colours, self.rules)
-        world._agent_present[:] = self._agent_present
+        with world._unlocked():
+            world._agent_present[:] = self._agent_present
         world.tick = self.tick
         return world
 

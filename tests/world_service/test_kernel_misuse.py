@@ -49,3 +49,54 @@ def test_a_learner_kernel_whose_set_up_failed_refuses_calls():
             call()
     with pytest.raises(RuntimeError, match="not set up"):
         _tabular.Tabular.__new__(_tabular.Tabular).begin_try(0)
+
+
+# The reproductions of issue 13, run in a child process: a crash there fails the test instead of
+# taking pytest down with it.
+MISUSES = {
+    "engine": """
+import numpy as np
+from protocol.seeds import world_seeds
+from world_service.engine import CubeWorld
+world = CubeWorld(6, 6, world_seeds(1, 2), [0, 1], [0, 1])
+world.place_randomly()
+world.add_agent(0)
+world.remove_agent(1)
+for name in CubeWorld._STATE:
+    try:
+        getattr(world, name)[...] = 10**9 if getattr(world, name).dtype.kind in "iu" else True
+    except ValueError as e:
+        assert "read-only" in str(e), e
+    else:
+        raise SystemExit(f"{name} was written")
+world.step(np.zeros((2, 3), dtype=np.int64))
+""",
+    "learner": """
+import numpy as np
+from agent_worker.learners import Olpomdp
+learner = Olpomdp(np.zeros((1, 256, 4)), 1, 0, 0.1, 0.8)
+learner.act(np.zeros(1, dtype=np.int64), 0)
+learner.set_params(np.zeros((1, 256, 4)))  # binds anew, locks again
+learner.act(np.zeros(1, dtype=np.int64), 1)
+for name in ("_obs", "_written"):
+    try:
+        getattr(learner, name)[...] = 10**12 if name == "_obs" else False
+    except ValueError as e:
+        assert "read-only" in str(e), e
+    else:
+        raise SystemExit(f"{name} was written")
+learner.observe(np.ones(1))
+learner.begin_try(2)
+""",
+}
+
+
+@pytest.mark.parametrize("what", sorted(MISUSES))
+def test_private_state_arrays_refuse_writes_and_the_kernel_plays_on(what):
+    """The arrays the kernels index by (cells, object ids, observations, written rows) are
+    locked also under their private names, and stay locked after the set-up that writes them."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", MISUSES[what]], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr)
