@@ -543,12 +543,18 @@ def encode(message: Message) -> bytes:
     return packer.pack({"v": PROTOCOL_VERSION, "type": message.TYPE, **message.body()})
 
 
+_MAP_FIRST_BYTES = frozenset([*range(0x80, 0x90), 0xDE, 0xDF])
+"""The first byte of a msgpack map: fixmap (up to 15 pairs), map 16, map 32."""
+
+
 def decode(payload: bytes, *accepted: type[Message]) -> Message:
     """Bytes -> a message of one of the accepted types, or ProtocolError.  The size limit is the
     largest of the accepted types' (MAX_MESSAGE_BYTES, or MAX_TABLE_BYTES for tables)."""
     limit = max((t.MAX_BYTES for t in accepted), default=MAX_MESSAGE_BYTES)
     if len(payload) > limit:
         raise ProtocolError("oversized", f"{len(payload)} bytes, more than {limit}")
+    if not payload or payload[0] not in _MAP_FIRST_BYTES:  # junk refused by size and type before decoding
+        raise ProtocolError("garbage", "a message is a msgpack map; this does not start as one")
     try:
         data = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as error:  # msgpack raises many kinds on junk

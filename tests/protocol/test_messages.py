@@ -56,6 +56,23 @@ def test_malformed_messages_are_refused_with_their_kind(payload, kind):
     assert error.value.kind == kind and error.value.kind in m.REJECTION_KINDS
 
 
+def test_junk_is_refused_before_it_is_decoded():
+    """Anything that does not start as a msgpack map (fixmap, map 16, map 32) is `garbage` at
+    its first byte: a flood of junk costs the world no decoding (docs/protocol.md, section 8)."""
+    for first in range(256):
+        payload = bytes([first]) + b"\x00" * 8
+        if first in (*range(0x80, 0x90), 0xDE, 0xDF):
+            continue
+        with pytest.raises(m.ProtocolError, match="does not start as one") as error:
+            m.decode(payload, m.Action)
+        assert error.value.kind == "garbage"
+    for size in (0, 1, 20, 70000):  # maps of every length encoding start as maps
+        big = {"v": V, "type": "action", **{f"k{i}": 0 for i in range(size)}}
+        with pytest.raises(m.ProtocolError) as error:
+            m.decode(msgpack.packb(big), m.Action)
+        assert "does not start as one" not in str(error.value)
+
+
 def test_keys_of_a_run():
     keys = Keys("r-1")
     assert keys.tick(3) == "igrl/r-1/agent/3/tick" and keys.every_action == "igrl/r-1/agent/*/action"
