@@ -1,17 +1,16 @@
-"""`igrl evaluate`: fixed policies measured by the Table 2 protocol (spec section 6)."""
+"""`igrl evaluate`: fixed policies measured by the Table 2 protocol (spec section 6): the options
+parsed once into an EvaluateConfig, measured by `api.evaluate`, the measure shown."""
 
 from __future__ import annotations
 
 import argparse
 
-from agent_worker import params
-from agent_worker.heuristic import heuristic_tables
 from protocol.arguments import int_in
 from protocol.provenance import provenance
-from world_service.rules import alternating_colours
 
-from ..checks import FIXED_TABLES, UsageError, check_memory
-from ..evaluation import Population, evaluate
+from .. import api
+from ..checks import UsageError
+from ..configs import EvaluateConfig
 from ..progress import Progress
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
 
@@ -37,23 +36,15 @@ def evaluate_command(args: argparse.Namespace) -> int:
     if (args.params is not None) + args.random + args.heuristic != 1:
         raise UsageError("give exactly one of --params FILE, --random and --heuristic")
     width, height = grid_of(args)
-    try:
-        population = Population(width, height, args.agents, args.cubes, args.series, args.seed, rules_from(args))
-    except ValueError as error:
-        raise UsageError(f"--agents {args.agents} --cubes {args.cubes}: {error}") from None
-    check_memory(args.series, args.agents, width, height, 0 if args.random else FIXED_TABLES, args.max_memory,
-                 "--series, --agents or the grid")
-    if args.params is not None:
-        tables = params.load(args.params)
-        tables.for_roster(alternating_colours(args.agents), 1)  # a file without the colours needed fails now
-    else:
-        tables = heuristic_tables() if args.heuristic else None
+    baseline = "random" if args.random else "heuristic" if args.heuristic else None
+    config = EvaluateConfig(args.params, baseline, width, height, args.agents, args.cubes, args.series, args.ticks,
+                            args.seed, rules_from(args), args.max_memory)
     meter = Progress("evaluate", args.ticks, not args.quiet)
-    measure = evaluate(population, tables, args.ticks, on_progress=meter.update)
+    evaluation = api.evaluate(config, on_progress=meter.update)
     meter.close()
-    policy = args.params or ("random" if args.random else "heuristic")
+    measure = evaluation.measure
     data = {
-        "policy": policy, "world": f"{width}x{height}", "width": width, "height": height,
+        "policy": evaluation.policy, "world": f"{width}x{height}", "width": width, "height": height,
         "agents": args.agents, "cubes": args.cubes, "series": args.series, "ticks": args.ticks, "seed": args.seed,
         "replicas": measure.replicas, "efficiency": measure.efficiency.as_dict(), "provenance": provenance(),
     }
@@ -65,7 +56,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
         grouped = ("one learned replica, interval over the series" if measure.replicas == 1 else
                    f"interval over the {measure.replicas} learned replicas (series r plays replica r mod "
                    f"{measure.replicas})" if measure.replicas < args.series else "one learned replica per series")
-    text = (f"{policy}: {args.agents} agents, {args.cubes} cubes, {width}x{height}, {args.series} series of "
-            f"{args.ticks} ticks, {grouped}: {measure.efficiency} fusions per 1000 ticks (mean [95% CI])")
+    text = (f"{evaluation.policy}: {args.agents} agents, {args.cubes} cubes, {width}x{height}, {args.series} series "
+            f"of {args.ticks} ticks, {grouped}: {measure.efficiency} fusions per 1000 ticks (mean [95% CI])")
     emit(args, data, text)
     return 0

@@ -226,7 +226,7 @@ def test_a_curve_file_that_cannot_be_written_at_the_end_costs_neither_params_nor
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
         real_write(path, content)
 
-    monkeypatch.setattr("orchestrator.commands.train.write_atomically", full_disk)
+    monkeypatch.setattr("orchestrator.jobs.write_atomically", full_disk)
     status = cli.main(["train", "--ticks", "200", "--try-ticks", "20", "--size", "5", "--window", "100", "--quiet",
                        "--out", str(out), "--curve-out", str(curve), "--json"])
     captured = capsys.readouterr()
