@@ -8,9 +8,10 @@ import sys
 from pathlib import Path
 
 from protocol import secret as run_secret
+from protocol import tls
 from protocol.arguments import endpoint, float_in, int_in, json_object, run_id
 from protocol.messages import COLOURS
-from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT
+from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, default_listen
 
 from .params import OutputPathError, ParamsFileError, check_output
 from .registry import LearnerSpec, available, factory
@@ -53,10 +54,12 @@ def add_arguments(parser: argparse.ArgumentParser, with_run: bool = True) -> Non
     parser.add_argument("--log-level", default="warning", choices=("debug", "info", "warning", "error"))
     group = parser.add_argument_group("zenoh")
     group.add_argument("--listen", action="append", type=endpoint, metavar="ENDPOINT",
-                       help=f"zenoh endpoint to listen on, repeatable (default {ANY_LOOPBACK_PORT}: a free port)")
+                       help=f"zenoh endpoint to listen on, repeatable (default {ANY_LOOPBACK_PORT}, a free port; "
+                            "with --tls-cert none)")
     group.add_argument("--connect", action="append", type=endpoint, metavar="ENDPOINT",
                        help=f"zenoh endpoint of the world, repeatable (default {DEFAULT_ENDPOINT})")
     group.add_argument("--secret-file", metavar="PATH", help=run_secret.SECRET_FILE_HELP)
+    tls.add_arguments(group)
 
 
 def config_from(args: argparse.Namespace) -> WorkerConfig:
@@ -73,11 +76,12 @@ def config_from(args: argparse.Namespace) -> WorkerConfig:
         check_output(args.checkpoint.replace("{agent}", "0"), "--checkpoint")  # made writable now, not at exit
     return WorkerConfig(args.run, args.colour, LearnerSpec(args.learner, args.learner_config), params, lineage,
                         checkpoint, args.checkpoint_every, args.label, tuple(args.connect or [DEFAULT_ENDPOINT]),
-                        tuple(args.listen or [ANY_LOOPBACK_PORT]), args.join_timeout)
+                        tuple(args.listen or default_listen()), args.join_timeout)
 
 
 def run(args: argparse.Namespace) -> int:
     run_secret.use_file(args.secret_file)
+    tls.use_files(args)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s: %(message)s")
     return run_worker(config_from(args))
 

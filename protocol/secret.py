@@ -16,6 +16,8 @@ import stat
 import tempfile
 from pathlib import Path
 
+from . import tls
+
 VARIABLE = "IGRL_SECRET"
 USER = "igrl"
 _ALPHABET = set("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_.~+/=")
@@ -90,7 +92,10 @@ def use_file(path: str | Path | None) -> None:
 
 
 def hint() -> str:
-    """What to add to a "nobody answered" message when this process has no secret."""
+    """What to add to a "nobody answered" message: what keeps this process out, if it may be that."""
+    if tls.current() is not None:
+        return (" (over TLS, a link opens only between certificates of one authority, --tls-ca, and the address "
+                "connected to must be in the certificate's subject alternative names)")
     if from_environment() is not None:
         return ""
     return " (a run that igrl run started answers only a process that knows its secret: --secret-file OUT.run/secret)"

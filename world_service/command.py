@@ -7,6 +7,7 @@ import logging
 import sys
 
 from protocol import secret as run_secret
+from protocol import tls
 from protocol.arguments import endpoint, float_in, int_in, json_object, run_id
 from protocol.messages import MAX_BATCH
 from protocol.session import DEFAULT_ENDPOINT
@@ -44,6 +45,7 @@ def add_endpoint_arguments(parser: argparse.ArgumentParser, listen_default: list
     group.add_argument("--connect", action="append", type=endpoint, metavar="ENDPOINT",
                        help=f"zenoh endpoint to connect to, repeatable (default {' '.join(connect_default) or 'none'})")
     group.add_argument("--secret-file", metavar="PATH", help=run_secret.SECRET_FILE_HELP)
+    tls.add_arguments(group)
     parser.set_defaults(listen_default=listen_default, connect_default=connect_default)
 
 
@@ -92,6 +94,7 @@ def config_from(args: argparse.Namespace) -> WorldConfig:
 
 def run(args: argparse.Namespace) -> int:
     run_secret.use_file(args.secret_file)
+    tls.use_files(args, world=True)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s: %(message)s")
     return run_world(config_from(args))
 

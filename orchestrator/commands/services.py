@@ -20,9 +20,10 @@ from agent_worker.params import PolicyTables, save
 from agent_worker.worker import run_worker
 from protocol import messages as m
 from protocol import secret as run_secret
+from protocol import tls
 from protocol.arguments import endpoint, float_in, int_in, run_id
 from protocol.keys import Keys
-from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, ask, open_session, token_present
+from protocol.session import DEFAULT_ENDPOINT, ask, default_listen, open_session, token_present
 from world_service import command as world_command
 
 from ..checks import UsageError
@@ -51,6 +52,7 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--connect", type=endpoint, action="append", metavar="ENDPOINT",
                    help=f"the world's endpoint (default {DEFAULT_ENDPOINT})")
     p.add_argument("--secret-file", metavar="PATH", help=run_secret.SECRET_FILE_HELP)
+    tls.add_arguments(p)
     p.add_argument("--grid", action="store_true", help="also show the grid (switches the world's view stream on)")
     p.add_argument("--color", choices=("auto", "always", "never"), default="auto",
                    help="colour the grid's agents and cubes: auto when standard output is a terminal and NO_COLOR "
@@ -64,6 +66,7 @@ def add_parsers(sub, formatter) -> None:
 def attach(args: argparse.Namespace) -> int:
     args.run = args.run_id
     run_secret.use_file(args.secret_file)
+    tls.use_files(args)
     if args.copy_from is not None:
         if args.params:
             raise UsageError("give at most one of --params and --copy-from")
@@ -82,7 +85,7 @@ def attach(args: argparse.Namespace) -> int:
 def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
     """The current tables of a live agent, one per world, asked from its worker's policy queryable."""
     keys = Keys(args.run)
-    with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:
+    with open_session(args.listen or default_listen(), args.connect or [DEFAULT_ENDPOINT]) as session:
         answer = ask(session, keys.policy(args.copy_from), m.encode(m.PolicyGet()), 10.0)
         if answer is not None:
             reply = m.decode(answer, m.Policy, m.Failed)
@@ -96,9 +99,10 @@ def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
 
 def watch(args: argparse.Namespace) -> int:
     run_secret.use_file(args.secret_file)
+    tls.use_files(args)
     keys = Keys(args.run_id)
     inbox: queue.SimpleQueue = queue.SimpleQueue()
-    with open_session([ANY_LOOPBACK_PORT], args.connect or [DEFAULT_ENDPOINT]) as session:
+    with open_session(default_listen(), args.connect or [DEFAULT_ENDPOINT]) as session:
         _await_world(session, keys, args.connect or [DEFAULT_ENDPOINT])
         subscriptions = [session.declare_subscriber(k, inbox.put) for k in (keys.metrics, keys.events)]
         if args.grid:
@@ -162,7 +166,7 @@ def _await_world(session, keys: Keys, endpoints: list[str], timeout: float = 5.0
     if token_present(session, keys.world_alive, timeout):
         return
     raise RuntimeFailure(f"no world of run {keys.run!r} answered at {', '.join(endpoints)} within {timeout:g} s "
-                         "(is the run going, and is that its endpoint?)")
+                         f"(is the run going, and is that its endpoint?){run_secret.hint()}")
 
 
 def _control(session, keys: Keys, op: str, **args) -> None:
