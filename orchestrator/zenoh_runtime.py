@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import queue
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,7 @@ from world_service.maps import WorldMap, render_map
 from world_service.rules import Rules
 
 from .journal import Journal
-from .launch import Child, Processes
+from .launch import Child, Placement, Processes
 
 START_TIMEOUT = 30.0
 
@@ -52,12 +53,14 @@ class ProcessDied(RuntimeFailure):
 
 
 class ZenohRuntime:
-    """`batch` worlds over zenoh, from world `world` of the run seed; see `orchestrator.runtime.Runtime`."""
+    """`batch` worlds over zenoh, from world `world` of the run seed; see `orchestrator.runtime.Runtime`.
+    `placements` says where the world (`world_service`) and the workers (`agent_worker`) start
+    (`orchestrator.launch.Placement`; default: here, with no more options)."""
 
     def __init__(self, run: str, seed: int, rules: Rules, run_dir: Path, endpoint: str, world: int = 0,
                  deadline: float = 2.0, max_misses: int = 3, checkpoint_every: int = 10_000,
                  view: bool = False, listen: str = ANY_LOOPBACK_PORT, batch: int = 1,
-                 secret: str | None = None) -> None:
+                 secret: str | None = None, placements: Mapping[str, Placement] | None = None) -> None:
         self.keys, self.run, self.endpoint = Keys(run), run, endpoint
         self.batch = batch
         self.seeds = world_seeds(seed, batch, world)
@@ -68,7 +71,7 @@ class ZenohRuntime:
         # (docs/security.md): given, or IGRL_SECRET, or a new one; RUN_DIR/secret for `igrl attach`.
         self.secret = secret or run_secret.from_environment() or run_secret.new_secret()
         self.secret_file = run_secret.write_file(self.run_dir / "secret", self.secret)
-        self.processes = Processes(self.run_dir / "logs", {run_secret.VARIABLE: self.secret})
+        self.processes = Processes(self.run_dir / "logs", {run_secret.VARIABLE: self.secret}, placements)
         self.tick = 0
         self._agents: dict[int, int] = {}
         self._workers: dict[int, Child] = {}
