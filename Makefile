@@ -7,10 +7,10 @@ STAMP := $(VENV)/.installed
 .PHONY: run test equality bench clean
 
 # The install compiles the kernels (setup.py), so a change to their C sources reinstalls; the
-# pettingzoo and figures extras too, so that their tests run.
+# pettingzoo, figures and tracking extras too, so that their tests run.
 $(STAMP): pyproject.toml Makefile setup.py world_service/_kernel.c agent_worker/_tabular.c protocol/draws.h protocol/buffers.h
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo,figures]'
+	$(BIN)/python -m pip install --quiet -e '.[test,pettingzoo,figures,tracking]'
 	@$(BIN)/igrl --version  # ends in "kernels: pure-python" where no C compiler could build them
 	touch $(STAMP)
 

@@ -1,24 +1,34 @@
-"""PNG figures of the experiments' results, with 95% intervals.  matplotlib is an optional
-extra (`pip install 'igrl[figures]'`), imported here only: without it the numbers are still
-written and `draw` says how to get the figures."""
+"""PNG figures of the experiments' results and of a run's learning curve, with 95% intervals.
+matplotlib is an optional extra (`pip install 'igrl[figures]'`), imported here only: without it
+the numbers are still written and `draw` says how to get the figures."""
 
 from __future__ import annotations
 
 from pathlib import Path
+
+from agent_worker.params import write_atomically
 
 from .experiments import AGENTS
 
 HOW = "pip install 'igrl[figures]' (matplotlib), then: igrl experiment replot --out {folder}"
 
 
-def draw(result: dict, folder: Path) -> tuple[list[Path], str | None]:
-    """The figures of `result` in `folder`; or no figure and the way to get them."""
+def _pyplot():
+    """matplotlib.pyplot drawing to files, or None without matplotlib."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
+        return None
+    return plt
+
+
+def draw(result: dict, folder: Path) -> tuple[list[Path], str | None]:
+    """The figures of `result` in `folder`; or no figure and the way to get them."""
+    plt = _pyplot()
+    if plt is None:
         return [], "no figures: matplotlib is not installed; " + HOW.format(folder=folder)
     kind = result["experiment"]
     if kind == "table2":
@@ -29,6 +39,31 @@ def draw(result: dict, folder: Path) -> tuple[list[Path], str | None]:
         paths = [_curves(plt, result, folder)]
     plt.close("all")
     return paths, None
+
+
+def draw_curve(summary: dict, path: Path) -> bool:
+    """The learning curve of a run of `igrl train` or `igrl run` (its summary, docs/cli.md) as a
+    PNG at `path`, written atomically, a grey line where each experiment of its curriculum after
+    the first begins; False, and nothing written, without matplotlib."""
+    plt = _pyplot()
+    if plt is None:
+        return False
+    curve = summary["curve"]
+    fig, ax = plt.subplots(figsize=(8, 5))
+    worlds = f"{summary['batch']} world{'s' * (summary['batch'] != 1)}"
+    _band(ax, curve["ticks"], curve["efficiency"], f"{worlds}, seed {summary['seed']}")
+    for experiment in summary["experiments"][1:]:
+        ax.axvline(experiment["first_tick"], color="grey", linewidth=0.6, alpha=0.6)
+    ax.set_title(f"learning curve ({summary['runtime']}, {curve['window']} ticks per point)")
+    ax.set_xlabel("ticks of learning")
+    ax.set_ylabel("fusions per 1000 ticks (95% interval over the worlds)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    try:
+        write_atomically(path, lambda f: fig.savefig(f, format="png", dpi=120, bbox_inches="tight"))
+    finally:
+        plt.close(fig)
+    return True
 
 
 def _band(ax, xs, points, label, style="-", color=None):

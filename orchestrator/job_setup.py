@@ -18,6 +18,7 @@ from world_service.rules import fits
 from .checks import LEARNING_TABLES, UsageError, check_grid, check_memory, check_output
 from .configs import DEFAULT_WINDOW, TrainConfig
 from .curriculum import Curriculum, load_curriculum, random_placement
+from .tracking import check_folder
 from .training import DEFAULT_TRY_TICKS, RunConfig
 
 
@@ -109,8 +110,8 @@ def resumed(job: TrainConfig, config: RunConfig) -> params.PolicyTables | None:
 
 
 def checked_outputs(job: TrainConfig, more: list[tuple[str, str]] = ()) -> tuple[Path | None, Path | None]:
-    """The output files, checked (and their directories made) last, once all else is valid;
-    `more` are other (path, option) the job will write."""
+    """The output files (and the TensorBoard folder), checked (and their directories made) last,
+    once all else is valid; `more` are other (path, option) the job will write."""
     try:
         out = check_output(None if job.out is None else str(job.out), "--out")
         curve = check_output(None if job.curve_out is None else str(job.curve_out), "--curve-out")
@@ -120,6 +121,11 @@ def checked_outputs(job: TrainConfig, more: list[tuple[str, str]] = ()) -> tuple
         raise UsageError(str(error)) from None
     if curve is not None and out is not None and curve.resolve() == out.resolve():
         raise UsageError("--curve-out and --out name the same file")
+    if curve is not None and curve.suffix == ".png":
+        raise UsageError(f"--curve-out {curve}: the curve's picture goes beside the JSON, as the same name with "
+                         ".png; give the JSON another name, such as curve.json")
+    if job.tensorboard is not None:
+        check_folder(job.tensorboard)
     if out is not None and (job.resume is None or Path(job.resume).resolve() != out.resolve()):
         _refuse_to_overwrite_a_checkpoint(out)
     return out, curve

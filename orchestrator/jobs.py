@@ -27,12 +27,14 @@ from protocol.session import DEFAULT_ENDPOINT, free_loopback_endpoint
 
 from .checks import UsageError, finite_json
 from .configs import TrainConfig, ZenohConfig
+from .figures import draw_curve
 from .inprocess import InProcessRuntime
 from .job_setup import checked_outputs, resumed, run_config
 from .replay import write_run_file
 from .runtime import Runtime
 from .stats import Interval
 from .supervision import supervise
+from .tracking import Scalars
 from .training import Curve, Interrupted, RunConfig, TrainResult
 
 
@@ -163,22 +165,29 @@ def execute(job: TrainConfig, config: RunConfig, start_runtime, extra: dict, mor
     reporter = reporter or Reporter()
     resume = resumed(job, config)
     out, curve_path = checked_outputs(job, more_outputs)
-    reporter.begin(config.curriculum.total_ticks, resume.meta["ticks"] if resume is not None else 0)
+    first_tick = resume.meta["ticks"] if resume is not None else 0
+    reporter.begin(config.curriculum.total_ticks, first_tick)
     failed_checkpoints: list[OSError] = []
     runtimes: list[Runtime] = []  # the one running, then each restarted one
+    scalars = Scalars(job.tensorboard, after=first_tick) if job.tensorboard is not None else None
 
     def start() -> Runtime:
         runtimes.append(start_runtime())
         return runtimes[-1]
 
     def progress(tick: int, curve: Curve) -> None:
-        reporter.progress(tick, curve, len(runtimes[-1].agents))
+        agents = len(runtimes[-1].agents)
+        if scalars is not None:
+            scalars.follow(tick, curve, agents)
+        reporter.progress(tick, curve, agents)
 
     def restarting(death, checkpoint: PolicyTables | None) -> None:
+        rewound_to = checkpoint.meta["ticks"] if checkpoint else 0
         journal = getattr(runtimes[-1], "journal", None)
         if journal is not None:
-            journal.write("died", process=death.child.name, how=death.how,
-                          rewound_to=checkpoint.meta["ticks"] if checkpoint else 0)
+            journal.write("died", process=death.child.name, how=death.how, rewound_to=rewound_to)
+        if scalars is not None:
+            scalars.rewound(rewound_to)
         reporter.restarting(death.child.name, death.how, checkpoint)
 
     def checkpoint_failed(error: OSError) -> None:
@@ -197,6 +206,9 @@ def execute(job: TrainConfig, config: RunConfig, start_runtime, extra: dict, mor
         data = summary(config, interrupted.result, where, time.perf_counter() - began, extra)
         failed = write_curve(curve_path, data, reporter)
         return Training(interrupted.result, config, data, where, interrupted.tick, failed, failed_checkpoints)
+    finally:
+        if scalars is not None:
+            scalars.close()
     saved = out
     if out is not None:
         try:
@@ -236,13 +248,20 @@ def summary(config: RunConfig, result: TrainResult, out: Path | None, seconds: f
 
 
 def write_curve(path: Path | None, data: dict, reporter: Reporter) -> bool:
-    """Write the curve file atomically; on failure tell the reporter (the params are safe) and return True."""
+    """Write the curve file atomically, and beside it its picture (PATH with .png) when
+    matplotlib is there; on a failure tell the reporter (the params are safe) and return True."""
     if path is None:
         return False
+    picture = path.with_suffix(".png")
     try:
         write_atomically(path, json.dumps(finite_json(data), indent=2, allow_nan=False) + "\n")
     except OSError as error:
         reporter.output_not_written(f"--curve-out {path}", error, data["params"])
+        return True
+    try:
+        draw_curve(data, picture)
+    except OSError as error:
+        reporter.output_not_written(f"--curve-out {picture}", error, data["params"])
         return True
     return False
 

@@ -93,7 +93,10 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
                    help=f"ticks per point of the learning curve (default {DEFAULT_WINDOW}, or the whole run "
                         "if shorter)")
     p.add_argument("--out", required=True, help="parameter file to write (also the checkpoint while running)")
-    p.add_argument("--curve-out", help="also write the learning curve and summary as JSON here")
+    p.add_argument("--curve-out", help="also write the learning curve and summary as JSON here, and the curve as a "
+                   "PNG beside it (the same name with .png) when matplotlib is installed")
+    p.add_argument("--tensorboard", metavar="DIR", help="write TensorBoard scalars here, one point per curve window: "
+                   "efficiency, fusions, agents, ticks_per_second (needs pip install 'igrl[tracking]')")
     p.add_argument("--checkpoint-every", type=int_in(1), default=10_000,
                    help="ticks between checkpoints written to --out (at the end of a try)")
     p.add_argument("--resume", metavar="CHECKPOINT", help="continue the interrupted run that wrote this checkpoint")
@@ -114,7 +117,8 @@ def job_from(args: argparse.Namespace, batch: int, world: int) -> TrainConfig:
         width=width, height=height, agents=args.agents, cubes=args.cubes, learner=args.learner, alpha=args.alpha,
         beta=args.beta, learner_config=learner_config_of(args.learner_config), start=args.start, window=args.window,
         seed=args.seed, batch=batch, world=world, rules=rules_from(args), max_memory=args.max_memory, out=args.out,
-        curve_out=args.curve_out, checkpoint_every=args.checkpoint_every, resume=args.resume)
+        curve_out=args.curve_out, checkpoint_every=args.checkpoint_every, resume=args.resume,
+        tensorboard=args.tensorboard)
 
 
 def learner_config_of(text: str | None) -> dict | None:
