@@ -16,8 +16,8 @@ import pytest
 import zenoh
 
 from protocol import tls
-from protocol.session import config, free_loopback_endpoint, open_session
-from tests.runtime.netns import authority, certificate, tls_options
+from protocol.session import free_loopback_endpoint, open_session
+from tests.runtime.netns import authority, certificate, tls_options, without_certificate
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl is not installed")
 IGRL = str(Path(sys.executable).with_name("igrl"))
@@ -151,9 +151,7 @@ def test_no_link_without_a_certificate_of_the_authority(pki, ca, name):
 
         queryable = world.declare_queryable("igrl/r/world/control", answer)
         if name is None:
-            conf = config([], [endpoint])
-            conf.insert_json5("transport/link/tls", f'{{"root_ca_certificate": "{pki / "ca.pem"}"}}')
-            peer = zenoh.open(conf)
+            peer = zenoh.open(without_certificate(pki / "ca.pem", endpoint))
         else:
             peer = open_session([], [endpoint], secret=None,
                                 tls=tls.Identity(pki / f"{ca}.pem", pki / f"{name}.pem", pki / f"{name}.key"))

@@ -5,11 +5,14 @@ Making namespaces needs root (CAP_NET_ADMIN) and iproute2; `unavailable()` says 
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+
+from protocol.session import config
 
 SUBNET = "10.231.0"
 
@@ -98,6 +101,13 @@ def certificate(folder: Path, name: str, address: str, ca: str = "ca") -> tuple[
             "-out", f"{name}.pem", "-days", "2", "-extfile", f"{name}.ext", cwd=folder)
     (folder / f"{name}.key").chmod(0o600)
     return folder / f"{name}.pem", folder / f"{name}.key"
+
+
+def without_certificate(ca: Path, endpoint: str, auth: dict | None = None):
+    """The zenoh config of a peer that trusts authority `ca` but shows no certificate of its own."""
+    conf = config([], [endpoint], auth)
+    conf.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": str(ca)}))
+    return conf
 
 
 def tls_options(folder: Path, name: str, ca: str = "ca") -> list[str]:

@@ -25,16 +25,15 @@ from protocol import messages as m
 from protocol import secret as run_secret
 from protocol import tls
 from protocol.keys import Keys
-from protocol.session import ask, config, open_session
+from protocol.session import ask, open_session
+from tests.runtime.netns import without_certificate
 
 
 def session_of(kind: str, pki: Path, endpoint: str, listen: str):
     if kind == "nocert":  # a client of the run's authority with no certificate of its own
         auth, dictionary = run_secret.auth_config(run_secret.from_environment())
-        conf = config([], [endpoint], auth)
-        conf.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": str(pki / "ca.pem")}))
         try:
-            return zenoh.open(conf)
+            return zenoh.open(without_certificate(pki / "ca.pem", endpoint, auth))
         finally:
             dictionary.unlink()
     name = {"stranger": "stranger", "insider": "agent"}[kind]
