@@ -15,6 +15,7 @@ from pathlib import Path
 from protocol.provenance import provenance
 
 from . import experiments as ex
+from . import tracking
 from .checks import UsageError, check_output, finite_json
 from .curriculum import to_toml
 from .figures import draw
@@ -44,6 +45,8 @@ class ExperimentConfig:
     """Processes playing units side by side (default: the cores of this machine); the same numbers."""
     share: Share | None = None
     """Play one share of the units only (merge the shares' folders with merge_experiments)."""
+    tensorboard: Path | None = None
+    """Also write the results as TensorBoard scalars into this folder (the `tracking` extra)."""
     command: str = ""
     """What to record as the command that ran it."""
 
@@ -80,6 +83,11 @@ def run_experiment(config: ExperimentConfig, report: Report = lambda _: None) ->
     check_output(str(folder / "results.json"), "--out")
     if config.runtime not in ("in-process", "zenoh"):
         raise UsageError(f"runtime {config.runtime!r}: in-process or zenoh")
+    if config.tensorboard is not None:
+        if config.share is not None:
+            raise UsageError("--tensorboard with --shard: a share has no results yet; give --tensorboard to "
+                             "igrl experiment merge")
+        tracking.check_folder(config.tensorboard)
     began = time.perf_counter()
     where = Where(config.runtime, folder / "processes" if config.runtime == "zenoh" else None)
     done = run_units(settings, folder, where, config.jobs or default_jobs(), config.share, report)
@@ -92,20 +100,27 @@ def run_experiment(config: ExperimentConfig, report: Report = lambda _: None) ->
     result.update({"seeds": list(settings.seeds), "quick": config.quick, "try_ticks": settings.scale.try_ticks,
                    "runtime": config.runtime, "seconds": seconds, "command": config.command,
                    "provenance": provenance()})
+    if config.tensorboard is not None:
+        write_scalars(result, config.tensorboard)
     return write_results(folder, result, settings.scale)
 
 
-def merge_experiments(folders: list[Path], out: Path, command: str = "") -> tuple[dict, str | None]:
+def merge_experiments(folders: list[Path], out: Path, command: str = "",
+                      tensorboard: Path | None = None) -> tuple[dict, str | None]:
     """The result of one run, from the folders of its shares, written into `out`."""
     if (Path(out) / "results.json").exists():
         raise UsageError(f"--out {out}: holds the results of an earlier run; choose another --out")
     check_output(str(Path(out) / "results.json"), "--out")
+    if tensorboard is not None:
+        tracking.check_folder(tensorboard)
     joined = merged(folders, Path(out))
     settings = joined.settings
     result = ex.assemble(settings, joined.pieces)
     result.update({"seeds": list(settings.seeds), "quick": settings.quick, "try_ticks": settings.scale.try_ticks,
                    "runtime": "merged", "seconds": round(sum(joined.seconds.values()), 1), "command": command,
                    "merged_from": [str(f) for f in folders], "provenance": provenance()})
+    if tensorboard is not None:
+        write_scalars(result, tensorboard)
     return write_results(Path(out), result, settings.scale)
 
 
@@ -127,6 +142,25 @@ def write_results(folder: Path, result: dict, scale: ex.Scale) -> tuple[dict, st
     result = {**result, "figures": [str(p) for p in paths]}
     (folder / "results.json").write_text(json.dumps(finite_json(result), indent=2, allow_nan=False))
     return result, missing
+
+
+def write_scalars(result: dict, folder: Path) -> None:
+    """The results as TensorBoard scalars (tag `efficiency`, the mean over the seeds), one
+    TensorBoard run per line of a figure, so that TensorBoard draws them together: a curve per
+    run (fig2, fig3, fig4: the step is the tick); for table2, a run per grid and number of
+    cubes, the step the number of agents; for tune, a run per beta, the step 1000 x alpha."""
+    kind, lines = result["experiment"], {}
+    if kind == "table2":
+        for c in result["cells"]:
+            lines.setdefault(f"{c['grid']}/{c['cubes']} cubes", []).append((c["agents"], c["mean"]))
+    elif kind == "tune":
+        for r in result["rows"]:
+            lines.setdefault(f"beta {r['beta']:g}", []).append((round(1000 * r["alpha"]), r["mean"]))
+    else:
+        for p in result["points"]:
+            lines.setdefault(p["curve"], []).append((p["tick"], p["mean"]))
+    for name, points in lines.items():
+        tracking.write_points([tracking.Point(step, mean) for step, mean in sorted(points)], Path(folder) / name)
 
 
 def _interval(row: dict) -> str:

@@ -66,6 +66,8 @@ def add_parsers(sub, formatter) -> None:
                    "machine's cores); the same numbers")
     p.add_argument("--shard", type=share_of, metavar="K/N", help="play share K of N of the experiment's units "
                    "(for a job array; join the shares' folders with igrl experiment merge)")
+    p.add_argument("--tensorboard", metavar="DIR", help="also write the results as TensorBoard scalars into DIR "
+                   "(needs pip install 'igrl[tracking]'; docs/cli.md)")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=experiment)
@@ -120,13 +122,14 @@ def experiment(args: argparse.Namespace) -> int:
     if args.name == "merge":
         if not args.out:
             raise UsageError("merge: --out names the folder to write")
-        result, missing = merge_experiments([Path(f) for f in args.folders], Path(args.out), command)
+        result, missing = merge_experiments([Path(f) for f in args.folders], Path(args.out), command,
+                                            args.tensorboard and Path(args.tensorboard))
         emit(args, result, summary(result) + f"\n\nwritten to {args.out}/" + (f"\n{missing}" if missing else ""))
         return 0
     config = ExperimentConfig(args.name, tuple(seeds_of(args.seeds)), args.quick, args.out and Path(args.out),
                               tuple(numbers_of(args.alphas, "--alphas", 0.0, 1e6)),
                               tuple(numbers_of(args.betas, "--betas", 0.0, 1.0)), args.try_ticks, args.runtime,
-                              args.jobs, args.shard, command)
+                              args.jobs, args.shard, args.tensorboard and Path(args.tensorboard), command)
     report = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     try:
         result, missing = run_experiment(config, report)

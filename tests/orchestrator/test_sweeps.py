@@ -194,3 +194,30 @@ def test_a_folder_of_another_experiment_is_refused(tmp_path):
     proc = igrl("experiment", "table2", "--quick", "--seeds", "2", "--shard", "1/2", "--out", tmp_path / "t",
                 check=False)
     assert proc.returncode == 2 and "holds units of another experiment or share" in proc.stderr
+
+
+def test_tensorboard_scalars_of_an_experiment_are_its_results(tmp_path):
+    """--tensorboard DIR: a TensorBoard run per line of the figure, its `efficiency` the result's
+    means, read back from the event files (fig3: step = tick; table2: step = agents); with
+    --shard, refused (a share has no results): merge writes them."""
+    from tests.orchestrator.event_files import scalars
+
+    igrl("experiment", "fig3", "--quick", "--quiet", "--out", tmp_path / "fig3", "--tensorboard", tmp_path / "tb3")
+    result = json.loads((tmp_path / "fig3" / "results.json").read_text())
+    for label in {p["curve"] for p in result["points"]}:
+        expected = [(p["tick"], p["mean"]) for p in result["points"] if p["curve"] == label]
+        got = scalars(tmp_path / "tb3" / label)["efficiency"]
+        assert [s for s, _ in got] == [s for s, _ in expected]
+        assert [v for _, v in got] == pytest.approx([v for _, v in expected], rel=1e-6)  # float32 in the file
+
+    shares = [tmp_path / "s1", tmp_path / "s2"]
+    refused = igrl("experiment", "table2", "--quick", "--shard", "1/2", "--out", shares[0], "--tensorboard",
+                   tmp_path / "tb", check=False)
+    assert refused.returncode == 2 and "give --tensorboard to igrl experiment merge" in refused.stderr
+    for k, folder in enumerate(shares, 1):
+        igrl("experiment", "table2", "--quick", "--quiet", "--shard", f"{k}/2", "--out", folder)
+    igrl("experiment", "merge", *shares, "--quiet", "--out", tmp_path / "merged", "--tensorboard", tmp_path / "tb")
+    cells = json.loads((tmp_path / "merged" / "results.json").read_text())["cells"]
+    for cell in cells:
+        got = dict(scalars(tmp_path / "tb" / cell["grid"] / f"{cell['cubes']} cubes")["efficiency"])
+        assert got[cell["agents"]] == pytest.approx(cell["mean"], rel=1e-6)
