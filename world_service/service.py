@@ -285,7 +285,7 @@ class WorldService:
                 self.remove(agent, "left", "it asked to leave")
                 return
             expected = None if answers is None else answers.get(message.agent)
-            if message.tick != tick or expected not in (WAIT, ACK):
+            if message.tick != tick or not isinstance(expected, str):  # WAIT or ACK; else answered already
                 raise m.ProtocolError("stale", f"action of agent {message.agent} for tick {message.tick}, "
                                       "not awaited now")
             actions = m.actions_of(message, self.batch)

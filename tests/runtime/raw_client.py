@@ -1,10 +1,12 @@
 """A third party's agent written from docs/protocol.md alone: zenoh and msgpack, no igrl code.
 
-    python -m tests.runtime.raw_client RUN ENDPOINT TICKS [BATCH [VERSION]]
+    python -m tests.runtime.raw_client RUN ENDPOINT TICKS [BATCH [VERSION [REPEAT [DELAY_MS]]]]
 
 Joins the run as a yellow agent playing BATCH worlds (default 1) with protocol VERSION
 (default 2), answers TICKS ticks (always east; `ticks` messages with packed arrays when
-BATCH > 1), leaves, and prints one line: `played N`, or `refused REASON` / `error REASON`."""
+BATCH > 1), each answer sent REPEAT times (default 1; the copies are stale) after DELAY_MS
+milliseconds (default 0), leaves, and prints one line: `played N`, or `refused REASON` /
+`error REASON`."""
 
 from __future__ import annotations
 
@@ -16,7 +18,8 @@ import msgpack
 import zenoh
 
 
-def main(run: str, endpoint: str, ticks: int, batch: int = 1, version: int = 2) -> int:
+def main(run: str, endpoint: str, ticks: int, batch: int = 1, version: int = 2, repeat: int = 1,
+         delay_ms: int = 0) -> int:
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -49,7 +52,9 @@ def main(run: str, endpoint: str, ticks: int, batch: int = 1, version: int = 2) 
                 answer.update(type="action", action=None if message["obs"] is None else 1)
             else:  # "ticks": one uint8 action per world
                 answer.update(type="actions", actions=None if message["obs"] is None else b"\x01" * batch)
-            actions.put(msgpack.packb(answer))
+            time.sleep(delay_ms / 1000)
+            for _ in range(repeat):
+                actions.put(msgpack.packb(answer))
             played += message["obs"] is not None
         actions.put(msgpack.packb({"v": version, "type": "leave", "agent": me, "token": token}))
         alive.undeclare()

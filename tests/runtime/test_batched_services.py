@@ -32,6 +32,25 @@ def test_a_client_written_from_the_protocol_page_plays(procs, session, endpoint,
     assert outcome(procs, client) == "played 50"
 
 
+@pytest.mark.parametrize("batch", [1, 4])
+def test_an_answer_sent_twice_is_stale_and_the_world_plays_on(procs, session, endpoint, batch):
+    """The copies of an answer already taken, while the world still waits for another agent's,
+    are rejected as `stale` (section 8); they once crashed the world of a batch, comparing the
+    answer's array with the awaited marker."""
+    run = f"twice{batch}"
+    start_world(procs, run, endpoint, "--batch", str(batch), "--free-run", "20")
+    watcher = Watcher(session, run)
+    watcher.wait_world()
+    slow = raw_client(procs, "slow", run, endpoint, 20, batch, 2, 1, 30)  # answers 30 ms after each tick
+    watcher.event("attached")
+    twice = raw_client(procs, "twice", run, endpoint, 100, batch, 2, 3)  # its first ticks wait for the slow one
+    assert outcome(procs, twice) == "played 100" and outcome(procs, slow) == "played 20"
+    rejected = watcher.control("status")["rejections"]
+    assert rejected.get("stale", 0) + rejected.get("agent", 0) >= 200  # 2 copies of 100 answers (or more), stale
+    # or, once the client has left, from no attached agent
+    watcher.control("shutdown")
+
+
 def test_clients_of_another_batch_or_version_are_refused_with_the_reason(procs, session, endpoint):
     run = "refusals"
     start_world(procs, run, endpoint, "--batch", "4")
