@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from agent_worker import params as params_file
 from agent_worker.heuristic import heuristic_tables
 from agent_worker.params import OutputPathError, PolicyTables
+from protocol.seeds import world_seeds
 from world_service.rules import Rules, alternating_colours
 
 from .checks import FIXED_TABLES, UsageError, check_grid, check_memory, check_output
@@ -42,6 +43,9 @@ class Evaluation:
     measure: Measure
     policy: str
     """The params file, "random", "heuristic", or "tables" for tables given in memory."""
+    learned_in: int = 0
+    """Series that play a world the tables learned in (their metadata's world seeds): measured on
+    the very worlds of the learning, not on new ones."""
 
     @property
     def efficiency(self) -> Interval:
@@ -72,7 +76,12 @@ def evaluate(config: EvaluateConfig, *, on_progress: Callable[[int], None] | Non
     else:
         tables = heuristic_tables() if config.baseline == "heuristic" else None
         policy = config.baseline
-    return Evaluation(config, measure_fixed(population, tables, config.ticks, on_progress=on_progress), policy)
+    learned_in = 0
+    if config.params is not None:
+        learned = {int(s) for s in tables.meta.get("world_seeds", [])}
+        learned_in = sum(int(s) in learned for s in world_seeds(config.seed, config.series))
+    measure = measure_fixed(population, tables, config.ticks, on_progress=on_progress)
+    return Evaluation(config, measure, policy, learned_in)
 
 
 def load_params(path: str | os.PathLike) -> PolicyTables:

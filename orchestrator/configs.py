@@ -20,6 +20,9 @@ from .supervision import DEFAULT_MAX_RESTARTS
 
 DEFAULT_BATCH = 32
 DEFAULT_WINDOW = 1000
+DEFAULT_EVALUATION_SEED = 1000
+"""`igrl evaluate`'s run seed by default: not the 0 of `igrl train` and `igrl run`, so that a default
+measure plays other worlds than a default run learned in."""
 BASELINES = ("random", "heuristic")
 
 Path_ = str | os.PathLike
@@ -112,7 +115,8 @@ class EvaluateConfig:
     cubes: int = 2
     series: int = 100
     ticks: int = 1000
-    seed: int = 0
+    seed: int = DEFAULT_EVALUATION_SEED
+    """The run seed of the series' worlds (series r plays world r)."""
     rules: Rules = field(default_factory=Rules)
     max_memory: float = DEFAULT_MEMORY_LIMIT_GB
 

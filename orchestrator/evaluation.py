@@ -24,7 +24,7 @@ from .stats import Interval, grouped_interval
 
 @dataclass(frozen=True)
 class Population:
-    """`series` random-placement worlds of one size and roster (half of each colour)."""
+    """`series` random-placement worlds of one size and roster (colours alternating, yellow first)."""
 
     width: int = 10
     height: int = 10

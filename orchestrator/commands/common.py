@@ -12,7 +12,7 @@ from world_service.maps import MapError, WorldMap, parse_map
 
 from ..checks import DEFAULT_MEMORY_LIMIT_GB, MAX_GRID_CELLS, MAX_GRID_SIDE, check_grid, finite_json, read_text
 
-__all__ = ["add_rules_arguments", "rules_from", "read_map", "emit", "add_seed", "add_population",
+__all__ = ["add_rules_arguments", "rules_from", "read_map", "emit", "add_seed", "plural", "add_population",
            "add_memory_limit", "grid_of"]
 
 
@@ -34,10 +34,15 @@ def emit(args: argparse.Namespace, data, text: str) -> None:
     print(json.dumps(finite_json(data), indent=2, allow_nan=False) if args.json else text)
 
 
-def add_seed(parser: argparse.ArgumentParser, what: str = "run seed") -> None:
-    parser.add_argument("--seed", type=int_in(0, 2**64 - 1), default=0,
+def add_seed(parser: argparse.ArgumentParser, what: str = "run seed", default: int = 0) -> None:
+    parser.add_argument("--seed", type=int_in(0, 2**64 - 1), default=default,
                         help=f"{what}; world b of a batch plays the world seed key(seed, WORLD, b) "
                              "(protocol/seeds.py)")
+
+
+def plural(n: int, word: str) -> str:
+    """'1 world', '32 worlds'."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
 
 
 def add_population(parser: argparse.ArgumentParser, width: int, height: int) -> None:
@@ -46,9 +51,10 @@ def add_population(parser: argparse.ArgumentParser, width: int, height: int) -> 
     group.add_argument("--width", type=int_in(3), default=width, help="grid width")
     group.add_argument("--height", type=int_in(3), default=height, help="grid height")
     group.add_argument("--agents", type=int_in(1), default=2,
-                       help="agents, half of each colour (a curriculum with maps brings its own)")
+                       help="agents, alternating yellow, blue, yellow...: half of each colour, one more yellow when "
+                            "odd (a curriculum with maps brings its own)")
     group.add_argument("--cubes", type=int_in(0), default=2,
-                       help="cubes, half of each colour (a curriculum with maps brings its own)")
+                       help="cubes, alternating yellow, blue like the agents (a curriculum with maps brings its own)")
 
 
 def add_memory_limit(parser: argparse.ArgumentParser) -> None:

@@ -4,13 +4,14 @@ parsed once into an EvaluateConfig, measured by `api.evaluate`, the measure show
 from __future__ import annotations
 
 import argparse
+import sys
 
 from protocol.arguments import int_in
 from protocol.provenance import provenance
 
 from .. import api
 from ..checks import UsageError
-from ..configs import EvaluateConfig
+from ..configs import DEFAULT_EVALUATION_SEED, EvaluateConfig
 from ..progress import Progress
 from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
 
@@ -26,7 +27,8 @@ def add_parsers(sub, formatter) -> None:
     p.add_argument("--ticks", type=int_in(1), default=1000, help="ticks per series")
     p.add_argument("--json", action="store_true", help="machine-readable output (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
-    add_seed(p, "seed of the series' worlds")
+    add_seed(p, "seed of the series' worlds (train's and run's is 0: with neither given, the measure plays other "
+                "worlds than the run learned in)", DEFAULT_EVALUATION_SEED)
     add_memory_limit(p)
     add_rules_arguments(p)
     p.set_defaults(handler=evaluate_command)
@@ -42,6 +44,10 @@ def evaluate_command(args: argparse.Namespace) -> int:
     meter = Progress("evaluate", args.ticks, not args.quiet)
     evaluation = api.evaluate(config, on_progress=meter.update)
     meter.close()
+    if evaluation.learned_in:
+        print(f"igrl evaluate: warning: {evaluation.learned_in} of the {args.series} series play worlds "
+              f"{args.params} learned in (--seed {args.seed}); give another --seed to measure on new worlds",
+              file=sys.stderr)
     measure = evaluation.measure
     data = {
         "policy": evaluation.policy, "world": f"{width}x{height}", "width": width, "height": height,

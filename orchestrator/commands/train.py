@@ -31,10 +31,12 @@ from ..jobs import ParamsNotSaved, Reporter, Training, run_dir_of
 from ..progress import Progress
 from ..supervision import DEFAULT_MAX_RESTARTS, Unrecoverable
 from ..training import DEFAULT_TRY_TICKS, Curve
-from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, rules_from
+from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, plural, rules_from
 
 EXIT_INTERRUPTED = 130
 EXIT_RUNTIME = 1
+NEAR_ZERO = 1.0
+"""Fusions per 1000 ticks under which a run without curriculum ends with a hint (docs/cli.md, "Curves")."""
 
 
 def add_parsers(sub, formatter) -> None:
@@ -43,8 +45,7 @@ def add_parsers(sub, formatter) -> None:
     add_job_options(p)
     p.add_argument("--batch", type=int_in(1),
                    help=f"independent worlds learning side by side (default {DEFAULT_BATCH})")
-    p.add_argument("--replica", type=int_in(0), metavar="B",
-                   help="play world B of the run seed alone (the same as world B of a batch)")
+    p.add_argument("--replica", type=int_in(0), metavar="B", help=argparse.SUPPRESS)  # --world B --batch 1, as was
     p.set_defaults(handler=train)
 
     p = sub.add_parser("run", formatter_class=formatter,
@@ -54,7 +55,8 @@ def add_parsers(sub, formatter) -> None:
     group.add_argument("--batch", type=int_in(1, MAX_BATCH),
                        help=f"independent worlds learning side by side, every worker playing its agent in all of "
                             f"them (default {DEFAULT_BATCH})")
-    group.add_argument("--run-id", type=run_id, default="main", help="the run's id: every zenoh key is under igrl/ID")
+    group.add_argument("--run-id", "--run", dest="run_id", type=run_id, default="main",
+                       help="the run's id: every zenoh key is under igrl/ID")
     group.add_argument("--listen", type=endpoint, metavar="ENDPOINT",
                        help=f"where the world service listens (default {DEFAULT_ENDPOINT}, or a free loopback "
                             "port when that one is taken)")
@@ -63,8 +65,6 @@ def add_parsers(sub, formatter) -> None:
     group.add_argument("--max-misses", type=int_in(1), default=3,
                        help="deadlines missed in a row before an agent is detached")
     group.add_argument("--run-dir", help="logs and the workers' checkpoints (default: beside --out, OUT.run/)")
-    group.add_argument("--world", type=int_in(0), default=0,
-                       help="the first world of the run seed to play (the batch plays worlds WORLD.. WORLD+B-1)")
     group.add_argument("--view", action="store_true", help="the world publishes the whole grid (igrl watch)")
     group.add_argument("--max-restarts", type=int_in(0), default=DEFAULT_MAX_RESTARTS,
                        help="deaths of the world or a worker survived: each stops every process, starts them "
@@ -101,8 +101,11 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
                    help="ticks between checkpoints written to --out (at the end of a try)")
     p.add_argument("--resume", metavar="CHECKPOINT", help="continue the interrupted run that wrote this checkpoint")
     p.add_argument("--json", action="store_true", help="machine-readable summary (docs/cli.md)")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--quiet", action="store_true", help="no progress line, no hint")
     add_seed(p)
+    p.add_argument("--world", type=int_in(0), metavar="W",
+                   help="the first world of the run seed to play: the batch plays worlds W .. W+B-1 (--world W "
+                        "--batch 1 plays world W alone, as world W of any batch; default 0)")
     add_memory_limit(p)
     add_rules_arguments(p)
 
@@ -134,15 +137,18 @@ def learner_config_of(text: str | None) -> dict | None:
 
 
 def train(args: argparse.Namespace) -> int:
-    if args.replica is not None and args.batch is not None:
-        raise UsageError("give at most one of --batch and --replica (--replica B plays world B of the run alone)")
-    batch, first = (1, args.replica) if args.replica is not None else (args.batch or DEFAULT_BATCH, 0)
-    job = job_from(args, batch, first)
+    batch, world = args.batch, args.world
+    if args.replica is not None:  # the old spelling of --world B --batch 1
+        if batch is not None or world is not None:
+            raise UsageError("give at most one of --batch and --replica, and not --world with it (--replica B plays "
+                             "world B of the run alone, as --world B --batch 1)")
+        batch, world = 1, args.replica
+    job = job_from(args, batch or DEFAULT_BATCH, world or 0)
     return shown_job(args, job, "train", lambda stop, shown: api.train(job, stop=stop, reporter=shown))
 
 
 def run(args: argparse.Namespace) -> int:
-    job = job_from(args, args.batch or DEFAULT_BATCH, args.world)
+    job = job_from(args, args.batch or DEFAULT_BATCH, args.world or 0)
     zenoh = ZenohConfig(args.run_id, args.listen, args.deadline, args.max_misses, args.run_dir, args.view,
                         args.max_restarts)
     return shown_job(args, job, f"run {args.run_id}",
@@ -255,13 +261,18 @@ def shown_job(args: argparse.Namespace, job: TrainConfig, label: str, go, run_di
                   f"continue with the same command and --resume {training.params}")
         return EXIT_INTERRUPTED
     emit(args, training.summary, text_of(label, training))
+    final = training.final_efficiency
+    if job.curriculum is None and final is not None and final.mean < NEAR_ZERO and not args.quiet:
+        print(f"igrl {args.command}: hint: learning from random placement alone rarely finds a first fusion; the "
+              "curriculum is what learns (--curriculum paper --then-ticks 20000 ends near 50 fusions per 1000 ticks, "
+              "docs/curriculum.md)", file=sys.stderr)
     return EXIT_RUNTIME if training.outputs_failed or training.params != out else 0
 
 
 def text_of(label: str, training: Training) -> str:
     config, final = training.config, training.final_efficiency
-    return (f"{label}: {config.batch} world(s) x {len(training.tables.colours)} agents, "
-            f"{config.curriculum.total_ticks} ticks ({len(config.curriculum.experiments)} experiments) in "
+    return (f"{label}: {plural(config.batch, 'world')} x {plural(len(training.tables.colours), 'agent')}, "
+            f"{config.curriculum.total_ticks} ticks ({plural(len(config.curriculum.experiments), 'experiment')}) in "
             f"{training.summary['seconds']:.1f} s\n"
             f"efficiency over the last {config.window} ticks (fusions per 1000 ticks, mean [95% CI] over worlds): "
             f"{final if final else 'no full window'}\nsaved {training.params}")

@@ -50,11 +50,11 @@ def _interval(data: dict) -> dict:
 
 
 def test_train_returns_and_writes_what_igrl_train_writes(tmp_path):
-    job = api.TrainConfig(ticks=400, try_ticks=100, width=5, height=5, batch=1, world=2, seed=7, window=200,
+    job = api.TrainConfig(ticks=400, try_ticks=100, width=5, height=5, batch=3, world=2, seed=7, window=200,
                           out=tmp_path / "api.npz", curve_out=tmp_path / "api.json")
     trained = api.train(job)
-    cli = igrl_json("train", "--ticks", 400, "--try-ticks", 100, "--size", 5, "--replica", 2, "--seed", 7,
-                    "--window", 200, "--out", tmp_path / "cli.npz", "--quiet")
+    cli = igrl_json("train", "--ticks", 400, "--try-ticks", 100, "--size", 5, "--batch", 3, "--world", 2,
+                    "--seed", 7, "--window", 200, "--out", tmp_path / "cli.npz", "--quiet")
     on_disk, from_cli = api.load_params(tmp_path / "api.npz"), api.load_params(tmp_path / "cli.npz")
     assert np.array_equal(trained.tables.theta, on_disk.theta) and np.array_equal(on_disk.theta, from_cli.theta)
     assert trained.complete and trained.params == tmp_path / "api.npz" and trained.interrupted_at is None

@@ -1,0 +1,88 @@
+"""Rough edges of train, run and evaluate (issue 15, point 5), each as a user meets it: an odd
+number of agents, raw learning that ends near zero, evaluate's default seed, one name for a
+world index and for a run id, singular and plural."""
+
+from __future__ import annotations
+
+import json
+
+from agent_worker.params import load
+from orchestrator.cli import build_parser
+from protocol.seeds import world_seed
+from tests.orchestrator.igrl_process import igrl, igrl_json
+
+TINY = ("--ticks", 200, "--try-ticks", 100, "--size", 5)
+HINT = ("hint: learning from random placement alone rarely finds a first fusion; the curriculum is what learns "
+        "(--curriculum paper --then-ticks 20000 ends near 50 fusions per 1000 ticks, docs/curriculum.md)")
+
+
+def test_an_odd_number_of_agents_alternates_colours_one_more_yellow(tmp_path):
+    igrl("train", *TINY, "--agents", 3, "--cubes", 3, "--batch", 1, "--out", tmp_path / "p.npz", "--quiet")
+    tables = load(tmp_path / "p.npz")
+    assert tables.colours.tolist() == [0, 1, 0]  # yellow, blue, yellow
+    assert tables.meta["experiments"][0]["agents"] == 3
+    measured = igrl_json("evaluate", "--params", tmp_path / "p.npz", "--agents", 5, "--series", 2, "--ticks", 100,
+                         "--quiet")
+    assert measured["agents"] == 5
+    for command in ("train", "run", "evaluate"):
+        assert "one more yellow when odd" in " ".join(igrl(command, "--help").stdout.split()), command
+
+
+def test_raw_learning_that_ends_near_zero_hints_at_the_curriculum(tmp_path):
+    proc = igrl("train", "--ticks", 2000, "--size", 8, "--batch", 2, "--out", tmp_path / "p.npz")
+    assert proc.stderr.strip().splitlines()[-1] == f"igrl train: {HINT}"
+    assert "0.00" in proc.stdout
+    quiet = igrl("train", "--ticks", 2000, "--size", 8, "--batch", 2, "--out", tmp_path / "q.npz", "--quiet")
+    assert quiet.stderr == ""
+
+
+def test_no_hint_where_the_curriculum_was_used_or_learning_went_well(tmp_path):
+    (tmp_path / "c.toml").write_text("[[experiment]]\nticks = 10\ntries = 20\nmap = '''\n......\n.YybB.\n......\n'''\n")
+    proc = igrl("train", "--curriculum", tmp_path / "c.toml", "--batch", 2, "--out", tmp_path / "p.npz")
+    assert "hint" not in proc.stderr
+    # raw learning on a grid where fusions come easily: two agents of any colour fuse, 4x4 crowded
+    easy = igrl("train", "--ticks", 2000, "--size", 4, "--agents", 6, "--cubes", 4, "--any-colour-fusion", "--batch",
+                2, "--out", tmp_path / "e.npz", "--json")
+    summary = json.loads(easy.stdout)
+    assert summary["final_efficiency"]["mean"] >= 1.0 and "hint" not in easy.stderr
+
+
+def test_evaluate_measures_by_default_on_other_worlds_than_train_learned_in(tmp_path):
+    igrl("train", *TINY, "--batch", 4, "--out", tmp_path / "p.npz", "--quiet")  # train's default seed, 0
+    default = igrl("evaluate", "--params", tmp_path / "p.npz", "--series", 8, "--ticks", 100, "--json", "--quiet")
+    data = json.loads(default.stdout)
+    assert data["seed"] == 1000 and default.stderr == ""
+    assert "(default: 1000)" in " ".join(igrl("evaluate", "--help").stdout.split())
+    same = igrl("evaluate", "--params", tmp_path / "p.npz", "--series", 8, "--ticks", 100, "--seed", 0, "--quiet")
+    assert same.stderr == (f"igrl evaluate: warning: 4 of the 8 series play worlds {tmp_path / 'p.npz'} learned in "
+                           "(--seed 0); give another --seed to measure on new worlds\n")
+    baseline = igrl("evaluate", "--random", "--series", 8, "--ticks", 100, "--seed", 0, "--quiet")
+    assert baseline.stderr == ""  # no tables, no worlds learned in
+
+
+def test_a_world_index_is_world_in_train_as_in_run(tmp_path):
+    summary = igrl_json("train", *TINY, "--world", 2, "--batch", 3, "--seed", 5, "--out", tmp_path / "p.npz",
+                        "--quiet")
+    assert summary["first_world"] == 2 and summary["world_seeds"] == [world_seed(5, b) for b in (2, 3, 4)]
+    alone = igrl_json("train", *TINY, "--replica", 3, "--seed", 5, "--out", tmp_path / "r.npz", "--quiet")
+    assert alone["batch"] == 1 and alone["world_seeds"] == [world_seed(5, 3)]  # the old spelling, kept
+    assert "--replica" not in igrl("train", "--help").stdout
+    both = igrl("train", *TINY, "--replica", 3, "--world", 3, "--out", tmp_path / "x.npz", check=False)
+    assert both.returncode == 2 and "--replica" in both.stderr and "--world" in both.stderr
+    assert igrl("run", "--help").stdout.count("--world W") >= 1
+
+
+def test_run_takes_run_for_its_run_id():
+    parsed = build_parser().parse_args(["run", "--run", "alias", "--out", "p.npz"])
+    assert parsed.run_id == "alias"
+    assert build_parser().parse_args(["run", "--run-id", "name", "--out", "p.npz"]).run_id == "name"
+
+
+def test_counts_are_singular_or_plural(tmp_path):
+    one = igrl("train", *TINY, "--agents", 1, "--batch", 1, "--out", tmp_path / "one.npz", "--quiet").stdout
+    assert one.startswith("train: 1 world x 1 agent, 200 ticks (1 experiment) in ")
+    (tmp_path / "c.toml").write_text("[[experiment]]\nticks = 10\ntries = 2\nmap = '''\n......\n.YybB.\n......\n'''\n"
+                                     "[[experiment]]\nticks = 100\ntries = 1\nrandom = { width = 6, height = 6 }\n")
+    two = igrl("train", "--curriculum", tmp_path / "c.toml", "--batch", 2, "--out", tmp_path / "two.npz",
+               "--quiet").stdout
+    assert two.startswith("train: 2 worlds x 2 agents, 120 ticks (2 experiments) in ") and "(s)" not in two
