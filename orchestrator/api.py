@@ -26,13 +26,15 @@ from .checks import FIXED_TABLES, UsageError, check_grid, check_memory, check_ou
 from .configs import EvaluateConfig, TrainConfig, ZenohConfig
 from .evaluation import Measure, Population
 from .evaluation import evaluate as measure_fixed
+from .experiment_run import ExperimentConfig, merge_experiments, run_experiment
 from .jobs import ParamsNotSaved, Reporter, Training, run, train
 from .stats import Interval
 from .supervision import Unrecoverable
+from .sweep import Share
 
 __all__ = ["TrainConfig", "ZenohConfig", "EvaluateConfig", "Training", "Evaluation", "Reporter", "PolicyTables",
            "Rules", "Interval", "UsageError", "Unrecoverable", "ParamsNotSaved", "train", "run", "evaluate",
-           "load_params", "save_params"]
+           "load_params", "save_params", "ExperimentConfig", "run_experiment", "merge_experiments", "Share"]
 
 
 @dataclass(frozen=True, eq=False)

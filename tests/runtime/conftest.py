@@ -38,11 +38,20 @@ def children(parent: int | None = None, module: str | None = None) -> list[int]:
     return sorted(found)
 
 
+def _resource_tracker(pid: int) -> bool:
+    """multiprocessing's resource tracker, which a spawn pool (igrl experiment --jobs) starts once
+    per interpreter and which exits with it: not a process left behind."""
+    try:
+        return b"multiprocessing.resource_tracker" in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+
+
 @pytest.fixture(autouse=True)
 def no_process_left_behind():
     before = set(children())
     yield
-    left = [pid for pid in children() if pid not in before]
+    left = [pid for pid in children() if pid not in before and not _resource_tracker(pid)]
     for pid in left:
         try:
             os.killpg(pid, signal.SIGKILL)

@@ -23,20 +23,23 @@ def test_every_example_of_the_api_doc_runs(tmp_path, monkeypatch, capsys):
     printed = capsys.readouterr().out
     assert "True runs/raw/params.npz" in printed and (tmp_path / "runs" / "copy" / "params.npz").is_file()
     assert "runs/zenoh/params.npz.run" in printed
+    assert (tmp_path / "runs" / "api-fig2" / "results.json").is_file() and "[(0.8, " in printed
 
 
 def documented_defaults(heading: str) -> dict[str, str]:
     section = DOC.read_text().split(f"### `{heading}`", 1)[1].split("\n### ", 1)[0]
     rows = {}
     for names, default in re.findall(r"^\| ((?:`\w+`(?:, )?)+) \| ([^|]*) \|", section, re.M):
-        values = [v.strip().strip("`") for v in default.split(",")] if default.strip() else []
-        for j, name in enumerate(re.findall(r"`(\w+)`", names)):
+        names = re.findall(r"`(\w+)`", names)
+        values = [v.strip().strip("`") for v in (default.split(",") if len(names) > 1 else [default])]
+        values = values if default.strip() else []
+        for j, name in enumerate(names):
             rows[name] = values[j] if j < len(values) else None
     return rows
 
 
 def test_the_documented_fields_and_defaults_are_the_configs():
-    for config in (api.TrainConfig, api.ZenohConfig, api.EvaluateConfig):
+    for config in (api.TrainConfig, api.ZenohConfig, api.EvaluateConfig, api.ExperimentConfig):
         documented = documented_defaults(config.__name__)
         fields = {f.name: f for f in dataclasses.fields(config)}
         assert set(documented) == set(fields), config.__name__
