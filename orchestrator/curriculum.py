@@ -24,6 +24,12 @@
     agents = 8                           # half of each colour (yellow, blue, yellow, ...)
     cubes = 4
 
+    [[experiment]]                       # an automatic experiment (orchestrator.auto_curriculum):
+    ticks = 20                           # ticks per try
+    tries = 1000                         # tries in all, over the starts it chooses
+    auto = { width = 8, height = 8 }     # and optionally tries_per_start, new_starts, old_starts,
+                                         # walk, low, high; `agents` and `cubes` as with random
+
 A curriculum may continue another: `continues = "paper"` (a shipped name, or a file path
 relative to this one) plays that curriculum's experiments first, then this file's.
 
@@ -49,10 +55,11 @@ from pathlib import Path
 from world_service.maps import MapError, WorldMap, parse_map, render_map
 from world_service.rules import COLOUR_NAMES, alternating_colours, fits
 
+from .auto_curriculum import AutoSettings
 from .checks import read_text
 
 FORMAT_VERSION = 1
-_EXPERIMENT_KEYS = {"name", "ticks", "tries", "map", "random", "agents", "cubes"}
+_EXPERIMENT_KEYS = {"name", "ticks", "tries", "map", "random", "auto", "agents", "cubes"}
 
 
 class CurriculumError(ValueError):
@@ -61,8 +68,8 @@ class CurriculumError(ValueError):
 
 @dataclass(frozen=True)
 class Experiment:
-    """`tries` tries of `ticks` ticks from `start` (a map) or from random placement, with
-    this roster of agent and cube colours."""
+    """`tries` tries of `ticks` ticks from `start` (a map), from random placement, or from the
+    starts an automatic curriculum chooses (`auto`), with this roster of agent and cube colours."""
 
     ticks: int
     tries: int
@@ -72,6 +79,7 @@ class Experiment:
     name: str = ""
     agent_colours: tuple[int, ...] = ()
     cube_colours: tuple[int, ...] = ()
+    auto: AutoSettings | None = None
 
     @property
     def total_ticks(self) -> int:
@@ -79,7 +87,8 @@ class Experiment:
 
     def as_dict(self) -> dict:
         """The experiment as plain data (for the metadata of a run)."""
-        return {"name": self.name, "ticks": self.total_ticks, "ticks_per_try": self.ticks, "tries": self.tries,
+        auto = {} if self.auto is None else {"auto": self.auto.as_dict()}
+        return {**auto, "name": self.name, "ticks": self.total_ticks, "ticks_per_try": self.ticks, "tries": self.tries,
                 "width": self.width,
                 "height": self.height, "map": self.start is not None,
                 "agents": len(self.agent_colours), "cubes": len(self.cube_colours)}
@@ -217,8 +226,8 @@ def _experiment(entry, where: str, roster) -> Experiment:
     name = entry.get("name", "")
     if not isinstance(name, str):
         raise CurriculumError(f"{where}: 'name' must be a string, got {name!r}")
-    if ("map" in entry) == ("random" in entry):
-        raise CurriculumError(f"{where}: give exactly one of 'map' and 'random'")
+    if sum(kind in entry for kind in ("map", "random", "auto")) != 1:
+        raise CurriculumError(f"{where}: give exactly one of 'map', 'random' and 'auto'")
     if "map" in entry:
         if "agents" in entry or "cubes" in entry:
             raise CurriculumError(f"{where}: 'agents' and 'cubes' go with 'random'; a map brings its own")
@@ -232,10 +241,18 @@ def _experiment(entry, where: str, roster) -> Experiment:
             raise CurriculumError(f"{where}: its map has no agent; a curriculum needs agents to train")
         return Experiment(ticks, tries, start.width, start.height, start, name,
                           tuple(p.colour for p in start.agents), tuple(p.colour for p in start.cubes))
-    size = entry["random"]
-    if not isinstance(size, dict) or set(size) != {"width", "height"}:
-        raise CurriculumError(f"{where}: 'random' must be {{ width = W, height = H }}")
-    width, height = _positive_int(size, "width", where), _positive_int(size, "height", where)
+    auto = None
+    if "auto" in entry:
+        try:
+            auto = AutoSettings.parse(entry["auto"], where)
+        except ValueError as error:
+            raise CurriculumError(str(error)) from None
+        width, height = auto.width, auto.height
+    else:
+        size = entry["random"]
+        if not isinstance(size, dict) or set(size) != {"width", "height"}:
+            raise CurriculumError(f"{where}: 'random' must be {{ width = W, height = H }}")
+        width, height = _positive_int(size, "width", where), _positive_int(size, "height", where)
     if width < 3 or height < 3:
         raise CurriculumError(f"{where}: random placement on {width}x{height}; the grid must be at least 3x3")
     agent_colours, cube_colours = roster if roster is not None else (None, None)
@@ -249,7 +266,11 @@ def _experiment(entry, where: str, roster) -> Experiment:
     if not fits(width, height, len(agent_colours), len(cube_colours)):
         raise CurriculumError(
             f"{where}: {len(agent_colours)} agents and {len(cube_colours)} cubes do not fit {width}x{height}")
-    return Experiment(ticks, tries, width, height, None, name, agent_colours, cube_colours)
+    if auto is not None and not (agent_colours.count(0) and agent_colours.count(1) and cube_colours.count(0)
+                                 and cube_colours.count(1)):
+        raise CurriculumError(f"{where}: an automatic experiment starts next to a fusion, so it needs an agent and "
+                              "a cube of each colour")
+    return Experiment(ticks, tries, width, height, None, name, agent_colours, cube_colours, auto)
 
 
 def to_toml(curriculum: Curriculum) -> str:
@@ -264,7 +285,10 @@ def to_toml(curriculum: Curriculum) -> str:
         if e.start is not None:
             lines += ['map = """', render_map(e.start).rstrip("\n"), '"""']
         else:
-            lines.append(f"random = {{ width = {e.width}, height = {e.height} }}")
+            if e.auto is not None:
+                lines.append("auto = { " + ", ".join(f"{k} = {v}" for k, v in e.auto.as_dict().items()) + " }")
+            else:
+                lines.append(f"random = {{ width = {e.width}, height = {e.height} }}")
             if before is None or before.agent_colours != e.agent_colours:
                 lines.append(f"agents = {len(e.agent_colours)}")
             if before is None or before.cube_colours != e.cube_colours:
@@ -272,3 +296,20 @@ def to_toml(curriculum: Curriculum) -> str:
         lines.append("")
         before = e
     return "\n".join(lines)
+
+
+def chosen(curriculum: Curriculum, records: dict[int, list[dict]]) -> Curriculum:
+    """The curriculum an automatic one played: each automatic experiment (by index in `records`,
+    the starts it chose) written out as one map experiment per start, with the tries it played
+    there; it trains the same tables as the run that chose them."""
+    experiments: list[Experiment] = []
+    for index, e in enumerate(curriculum.experiments):
+        if e.auto is None:
+            experiments.append(e)
+            continue
+        for entry in records.get(index, []):
+            start = parse_map(entry["map"])
+            name = f"{e.name or 'auto'}: round {entry['round']}, {entry['origin']}, depth {entry['depth']}"
+            experiments.append(Experiment(e.ticks, len(entry["tries"]), e.width, e.height, start, name,
+                                          tuple(p.colour for p in start.agents), tuple(p.colour for p in start.cubes)))
+    return Curriculum(tuple(experiments), f"the starts chosen by {curriculum.source}")

@@ -14,6 +14,7 @@ end the world holds nothing a new try does not reset, so a run resumed from a ch
 
 from __future__ import annotations
 
+import copy
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,9 +27,10 @@ from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA
 from agent_worker.params import PolicyTables
 from agent_worker.registry import LearnerSpec
 from protocol.provenance import provenance
-from protocol.seeds import world_seeds
+from protocol.seeds import derived_seed, world_seeds
 from world_service.rules import Rules
 
+from .auto_curriculum import Teacher
 from .curriculum import Curriculum, Experiment
 from .runtime import Runtime, RuntimeFactory, in_process
 from .stats import Interval, mean_interval
@@ -125,6 +127,8 @@ class TrainResult:
     experiments: list[dict] = field(default_factory=list)
     """Name, first tick and length of each experiment of the curriculum."""
     complete: bool = True
+    auto: dict[int, list[dict]] = field(default_factory=dict)
+    """The starts each automatic experiment (by index) chose, with their measured success."""
 
 
 class Interrupted(Exception):
@@ -160,6 +164,7 @@ def run_curriculum(
     position = _Position()
     experiments = _experiment_starts(config.curriculum)
     lineage: dict[int, dict] = {}
+    auto: dict[int, list[dict]] = {}
     if resume is None:
         first = config.curriculum.experiments[0]
         runtime.configure(first.width, first.height, first.cube_colours)
@@ -174,6 +179,7 @@ def run_curriculum(
         state = resume.meta["resume"]
         _check_resumable(state["identity"], config.identity())
         position = _Position(state["experiment"], state["tries_done"], state["tick"])
+        auto = {int(i): record for i, record in copy.deepcopy(resume.meta.get("auto", {})).items()}
         curve = Curve.from_state(state["curve"], runtime.batch)
         e = config.curriculum.experiments[position.experiment]
         runtime.configure(e.width, e.height, e.cube_colours, tick=position.tick)
@@ -199,6 +205,8 @@ def run_curriculum(
                         "learner": runtime.learner_of(a).as_dict()} for a in ids],
             "provenance": provenance(),
         }
+        if auto:
+            meta["auto"] = copy.deepcopy({str(i): record for i, record in auto.items()})  # the records grow on
         if not complete:
             meta["resume"] = {
                 "experiment": position.experiment, "tries_done": position.tries_done, "tick": position.tick,
@@ -208,7 +216,7 @@ def run_curriculum(
         return PolicyTables(theta, colours, meta)
 
     def checkpoint() -> TrainResult:
-        result = TrainResult(tables(complete=False), curve, experiments, complete=False)
+        result = TrainResult(tables(complete=False), curve, experiments, complete=False, auto=auto)
         if on_checkpoint is not None:
             on_checkpoint(result.tables)
         if config.checkpoint is not None:
@@ -229,8 +237,16 @@ def run_curriculum(
             runtime.configure(experiment.width, experiment.height, experiment.cube_colours)
         if position.tries_done == 0:
             _grow(runtime, config.learner, experiment, lineage, position.tick)
+        teacher = None
+        if experiment.auto is not None:
+            teacher = Teacher.replayed(experiment.auto, experiment.agent_colours, experiment.cube_colours,
+                                       derived_seed(config.seed, 16, index), config.rules, auto.get(index, []))
+            auto[index] = teacher.record
         while position.tries_done < experiment.tries:
-            fusions = runtime.run_try(experiment.ticks, experiment.start)
+            start = experiment.start if teacher is None else teacher.start(position.tick)
+            fusions = runtime.run_try(experiment.ticks, start)
+            if teacher is not None:
+                teacher.measured(fusions)
             curve.record(fusions)
             position.tries_done += 1
             position.tick += experiment.ticks
@@ -242,7 +258,7 @@ def run_curriculum(
                 checkpoint()
                 last_checkpoint = position.tick
         position.tries_done = 0
-    return TrainResult(tables(complete=True), curve, experiments)
+    return TrainResult(tables(complete=True), curve, experiments, auto=auto)
 
 
 def _experiment_starts(curriculum: Curriculum) -> list[dict]:
