@@ -95,9 +95,20 @@ def test_every_unit_falls_in_exactly_one_share_and_shares_weigh_alike():
         assert shares == [share_of(units, Share(k, count)) for k in range(1, count + 1)]  # the same on every host
 
 
-def started(folder: Path, jobs: str) -> subprocess.Popen:
-    return subprocess.Popen([str(IGRL), "experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", jobs,
+def stopped(folder: Path, jobs: str, units: int, stop) -> tuple[int, str, list[int]]:
+    """table2 --quick over SEEDS with `jobs`, and `stop(process, its children)` once `units`
+    units are done: its status, its standard error and the children it had."""
+    proc = subprocess.Popen([str(IGRL), "experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", jobs,
                              "--out", str(folder)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for_units(folder, proc, units)
+        pool = children(proc.pid)
+        stop(proc, pool)
+        _, err = proc.communicate(timeout=60)
+        return proc.returncode, err, pool
+    finally:
+        proc.kill()
+        proc.wait()
 
 
 def wait_for_units(folder: Path, proc: subprocess.Popen, n: int) -> None:
@@ -127,24 +138,9 @@ def gone(pids: list[int]) -> bool:
     return False
 
 
-def finished(proc: subprocess.Popen) -> tuple[int, str]:
-    try:
-        _, err = proc.communicate(timeout=60)
-    finally:
-        proc.kill()
-    return proc.returncode, err
-
-
 def test_an_interrupted_experiment_goes_on_from_its_finished_units(one_process, tmp_path):
     folder = tmp_path / "t"
-    proc = started(folder, "2")
-    try:
-        wait_for_units(folder, proc, 1)
-        pool = children(proc.pid)
-        proc.send_signal(signal.SIGINT)
-        status, err = finished(proc)
-    finally:
-        proc.kill()
+    status, err, pool = stopped(folder, "2", 1, lambda proc, _: proc.send_signal(signal.SIGINT))
     assert status == 130 and "Traceback" not in err, err
     assert "the same command goes on from them" in err
     assert pool and gone(pool)  # the pool went with it
@@ -157,14 +153,8 @@ def test_an_interrupted_experiment_goes_on_from_its_finished_units(one_process, 
 
 def test_a_killed_process_of_the_pool_stops_the_run_in_one_line_and_loses_nothing(one_process, tmp_path):
     folder = tmp_path / "t"
-    proc = started(folder, "2")
-    try:
-        wait_for_units(folder, proc, 1)
-        pool = children(proc.pid)
-        os.kill(max(pool), signal.SIGKILL)  # a process of the pool (the resource tracker starts first)
-        status, err = finished(proc)
-    finally:
-        proc.kill()
+    # a process of the pool, not the resource tracker, which starts first
+    status, err, pool = stopped(folder, "2", 1, lambda _, pool: os.kill(max(pool), signal.SIGKILL))
     assert status == 1 and "Traceback" not in err, err
     assert gone(pool)
     (line,) = [x for x in err.splitlines() if "error" in x]
@@ -175,13 +165,8 @@ def test_a_killed_process_of_the_pool_stops_the_run_in_one_line_and_loses_nothin
 
 def test_a_unit_cut_short_by_a_kill_is_played_again(one_process, tmp_path):
     folder = tmp_path / "t"
-    proc = started(folder, "1")
-    try:
-        wait_for_units(folder, proc, 2)
-        proc.kill()
-        proc.wait()
-    finally:
-        proc.kill()
+    status, _, _ = stopped(folder, "1", 2, lambda proc, _: proc.kill())
+    assert status == -signal.SIGKILL
     units = folder / "units.jsonl"
     text = units.read_text()
     units.write_text(text[: text.rindex("\n", 0, len(text) - 1) + 1] + text.splitlines()[-1][:40])  # half a line
