@@ -33,7 +33,7 @@ class TrainConfig:
     """A job of learning, as `igrl train` and `igrl run` take it: what to learn, and where to write."""
 
     curriculum: str | None = None
-    """A curriculum file, or the name of a shipped one (paper, paper-grow); None: `ticks` of
+    """A curriculum file, or the name of a shipped one (paper, paper-grow, auto); None: `ticks` of
     learning from random placement."""
     ticks: int = 100_000
     """Without a curriculum: ticks of learning."""

@@ -148,3 +148,36 @@ def _tune(plt, result: dict, folder: Path) -> Path:
     fig.savefig(path, dpi=120, bbox_inches="tight")
     return path
 
+
+
+def draw_auto(auto: dict, path: Path) -> bool:
+    """The starts an automatic curriculum chose (a run's `auto` record: experiment index -> one
+    entry per start) as a PNG at `path`: each start's measured success by the tick it was played
+    from, coloured by how far back from a fusion it stood; False, nothing written, without matplotlib."""
+    plt = _pyplot()
+    if plt is None:
+        return False
+    entries = [e for record in auto.values() for e in record if e["tries"]]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ticks = [e["tick"] for e in entries]
+    marks = {"seed": "s", "walk": "o", "replay": "x"}
+    for origin, mark in marks.items():
+        chosen = [e for e in entries if e["origin"] == origin]
+        if chosen:
+            dots = top.scatter([e["tick"] for e in chosen], [e["success"] for e in chosen],
+                               c=[e["depth"] for e in chosen], marker=mark, s=14, cmap="viridis",
+                               vmin=0, vmax=max(1, max(e["depth"] for e in entries)), label=origin)
+    fig.colorbar(dots, ax=top, label="ticks of random moves back from a fusion")
+    top.set_ylabel("measured success\n(share of worlds fusing in a try)")
+    top.legend(fontsize=7, loc="lower right")
+    bottom.plot(ticks, [e["depth"] for e in entries], ".", markersize=3)
+    bottom.set_ylabel("how far back\n(ticks of random moves)")
+    bottom.set_xlabel("tick the start was played from")
+    top.set_title("the automatic curriculum's starts")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    try:
+        write_atomically(path, lambda f: fig.savefig(f, format="png", dpi=120, bbox_inches="tight"))
+    finally:
+        plt.close(fig)
+    return True

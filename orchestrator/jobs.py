@@ -27,7 +27,8 @@ from protocol.session import DEFAULT_ENDPOINT, free_loopback_endpoint
 
 from .checks import UsageError, finite_json
 from .configs import TrainConfig, ZenohConfig
-from .figures import draw_curve
+from .curriculum import chosen, to_toml
+from .figures import draw_auto, draw_curve
 from .inprocess import InProcessRuntime
 from .job_setup import checked_outputs, resumed, run_config
 from .replay import write_run_file
@@ -204,7 +205,7 @@ def execute(job: TrainConfig, config: RunConfig, start_runtime, extra: dict, mor
         if failed_checkpoints:
             where = save_elsewhere(out, interrupted.result.tables, reporter)
         data = summary(config, interrupted.result, where, time.perf_counter() - began, extra)
-        failed = write_curve(curve_path, data, reporter)
+        failed = write_curve(curve_path, data, reporter) | write_auto(out, config, interrupted.result, reporter)
         return Training(interrupted.result, config, data, where, interrupted.tick, failed, failed_checkpoints)
     finally:
         if scalars is not None:
@@ -217,7 +218,7 @@ def execute(job: TrainConfig, config: RunConfig, start_runtime, extra: dict, mor
             reporter.params_not_written(out, error)
             saved = save_elsewhere(out, result.tables, reporter)
     data = summary(config, result, saved, time.perf_counter() - began, extra)
-    failed = write_curve(curve_path, data, reporter)
+    failed = write_curve(curve_path, data, reporter) | write_auto(out, config, result, reporter)
     return Training(result, config, data, saved, None, failed, failed_checkpoints)
 
 
@@ -243,6 +244,7 @@ def summary(config: RunConfig, result: TrainResult, out: Path | None, seconds: f
         "seed": config.seed, "world_seeds": result.tables.meta["world_seeds"],
         "seconds": round(seconds, 2), "experiments": result.experiments,
         "final_efficiency": final.as_dict() if final else None, "curve": result.curve.as_dict(), **extra,
+        **({"auto": {str(i): record for i, record in result.auto.items()}} if result.auto else {}),
         "provenance": provenance(),
     }
 
@@ -262,6 +264,27 @@ def write_curve(path: Path | None, data: dict, reporter: Reporter) -> bool:
         draw_curve(data, picture)
     except OSError as error:
         reporter.output_not_written(f"--curve-out {picture}", error, data["params"])
+        return True
+    return False
+
+
+def auto_paths(out: Path) -> tuple[Path, Path]:
+    """Beside the params file OUT of a run with an automatic curriculum: the starts it chose as a
+    curriculum file (OUT.auto.toml, which trains the same tables again) and their figure (OUT.auto.png)."""
+    return Path(f"{out}.auto.toml"), Path(f"{out}.auto.png")
+
+
+def write_auto(out: Path | None, config: RunConfig, result: TrainResult, reporter: Reporter) -> bool:
+    """The automatic curriculum's choices beside `out` (nothing without one, or without an
+    automatic experiment); on a failure tell the reporter and return True."""
+    if out is None or not result.auto:
+        return False
+    toml, picture = auto_paths(out)
+    try:
+        write_atomically(toml, to_toml(chosen(config.curriculum, result.auto)))
+        draw_auto(result.auto, picture)
+    except OSError as error:
+        reporter.output_not_written(f"{toml} or {picture}", error, out)
         return True
     return False
 

@@ -165,13 +165,27 @@ def run_curriculum(
     experiments = _experiment_starts(config.curriculum)
     lineage: dict[int, dict] = {}
     auto: dict[int, list[dict]] = {}
+    teachers: dict[int, Teacher] = {}
+
+    def teacher_of(index: int) -> Teacher | None:
+        """The automatic experiment's teacher (rebuilt from its record on a resume), or None."""
+        e = config.curriculum.experiments[index]
+        if e.auto is not None and index not in teachers:
+            teachers[index] = Teacher.replayed(e.auto, e.agent_colours, e.cube_colours,
+                                               derived_seed(config.seed, 16, index), config.rules, auto.get(index, []))
+            auto[index] = teachers[index].record
+        return teachers.get(index)
+
     if resume is None:
         first = config.curriculum.experiments[0]
         runtime.configure(first.width, first.height, first.cube_colours)
+        roster = first.agent_colours
+        if first.auto is not None:  # ids in the first start's reading order, as its map in a file gives them
+            roster = tuple(p.colour for p in teacher_of(0).start(0).agents)
         start = None
         if config.start is not None:
-            start = config.start.for_roster(first.agent_colours, runtime.batch)
-        for i, colour in enumerate(first.agent_colours):
+            start = config.start.for_roster(roster, runtime.batch)
+        for i, colour in enumerate(roster):
             info = {"started_from": config.start.source} if start is not None else {}
             agent = runtime.add_agent(colour, config.learner, None if start is None else start[:, i], info)
             lineage[agent] = info
@@ -237,13 +251,14 @@ def run_curriculum(
             runtime.configure(experiment.width, experiment.height, experiment.cube_colours)
         if position.tries_done == 0:
             _grow(runtime, config.learner, experiment, lineage, position.tick)
-        teacher = None
-        if experiment.auto is not None:
-            teacher = Teacher.replayed(experiment.auto, experiment.agent_colours, experiment.cube_colours,
-                                       derived_seed(config.seed, 16, index), config.rules, auto.get(index, []))
-            auto[index] = teacher.record
+        teacher, configured_for = teacher_of(index), None
         while position.tries_done < experiment.tries:
-            start = experiment.start if teacher is None else teacher.start(position.tick)
+            start = experiment.start
+            if teacher is not None:
+                start = teacher.start(position.tick)
+                if start is not configured_for:  # cube ids in the start's reading order, as a map experiment has them
+                    runtime.configure(experiment.width, experiment.height, tuple(p.colour for p in start.cubes))
+                    configured_for = start
             fusions = runtime.run_try(experiment.ticks, start)
             if teacher is not None:
                 teacher.measured(fusions)

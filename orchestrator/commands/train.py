@@ -73,7 +73,8 @@ def add_parsers(sub, formatter) -> None:
 
 
 def add_job_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--curriculum", help="curriculum file, or the name of a shipped one (paper, paper-grow)")
+    p.add_argument("--curriculum", help="curriculum file, or the name of a shipped one (paper, paper-grow, "
+                   "auto: the automatic curriculum)")
     p.add_argument("--then-ticks", type=int_in(0), default=0,
                    help="with --curriculum: ticks of random placement on its last grid afterwards")
     p.add_argument("--ticks", type=int_in(1), default=100_000, help="without --curriculum: ticks of learning")

@@ -27,7 +27,7 @@ def write(tmp_path, text):
     ("version = 1\n", "no \\[\\[experiment\\]\\] tables"),
     ("version = 2\n[[experiment]]\nticks=1\ntries=1\nrandom={width=5,height=5}\n", "version 2"),
     ("[[experiment]]\nticks=0\ntries=1\nrandom={width=5,height=5}\n", "experiment 1: 'ticks' must be a positive"),
-    ("[[experiment]]\nticks=3\ntries=1\n", "experiment 1: give exactly one of 'map' and 'random'"),
+    ("[[experiment]]\nticks=3\ntries=1\n", "experiment 1: give exactly one of 'map', 'random' and 'auto'"),
     ("[[experiment]]\nticks=3\ntries=1\nmap='''\n....\n.Yx.\n....\n'''\n",
      "experiment 1 map:2:3: unknown character 'x'"),
     ("[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.Y.\n...\n'''\n[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.B.\n...\n'''\n",
