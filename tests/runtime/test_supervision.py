@@ -78,7 +78,7 @@ class Run:
 
 def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):
     options = job(tmp_path)
-    run = Run(tmp_path, options, tmp_path / "run.npz")
+    run = Run(tmp_path, options, tmp_path / "run.npz", "--max-restarts", "1")  # one death: within the bound
     try:
         wait_for(lambda: (tmp_path / "run.npz").exists(), process=run.process)  # a first checkpoint
         run.kill("agent_worker", 1)
@@ -173,3 +173,45 @@ def test_igrl_run_killed_takes_its_world_and_workers_with_it(tmp_path):
     saved = sorted((tmp_path / "run.npz.run" / "agents").iterdir())
     assert [p.name for p in saved] == ["agent-0.npz", "agent-1.npz"]
     assert "the orchestrator is gone" in (tmp_path / "run.npz.run" / "logs" / "world.log").read_text()
+
+
+def test_a_worker_attached_by_hand_exits_when_the_world_restarts_and_its_agent_comes_back(tmp_path):
+    """The hand worker is the user's process: it sees its world gone and exits with status 1; the
+    rewound run brings its agent back from the checkpoint, in a worker of the run's own."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks=50\ntries=300\nrandom={width=8,height=8}\n")
+    out, endpoint = tmp_path / "run.npz", free_loopback_endpoint()
+    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), "--seed", "6", "--batch", "1",
+                            "--checkpoint-every", "200", "--out", str(out), "--run-id", "byhand", "--listen", endpoint],
+                           stderr=subprocess.PIPE, text=True)
+    attach = None
+    try:
+        for line in run.stderr:
+            if "attach more agents" in line:
+                break
+        attach = subprocess.Popen([IGRL, "attach", "byhand", "--connect", endpoint, "--secret-file",
+                                   f"{out}.run/secret", "--colour", "blue"], stderr=subprocess.PIPE, text=True)
+        wait_for(lambda: out.exists() and len(params.load(out).meta["agents"]) == 3, process=run)
+        os.kill(children(run.pid, "world_service")[0], signal.SIGKILL)
+        assert attach.wait(30) == 1
+        rest = run.stderr.read()
+        assert run.wait(180) == 0, rest
+    finally:
+        for process in (attach, run):
+            if process is not None and process.poll() is None:
+                for pid in children(process.pid, "_service") + children(process.pid, "agent_worker"):
+                    os.killpg(pid, signal.SIGKILL)
+                process.kill()
+                process.wait()
+        run.stderr.close()
+    assert "the world service is gone" in attach.stderr.read()
+    attach.stderr.close()
+    assert "world was killed by signal 9" in rest
+    final = params.load(out)
+    assert final.meta["complete"] and [a["id"] for a in final.meta["agents"]] == [0, 1, 2]
+    journal = Journal(tmp_path / "run.npz.run" / "journal.jsonl").read()
+    died = [e["event"] for e in journal].index("died")
+    (hand,) = [e["agent"] for e in journal[:died] if e["event"] == "attached" and e["by"] == "hand"]
+    assert final.meta["agents"][hand]["lineage"] == {"attached_by": "hand"}
+    assert sorted((e["agent"], e["by"]) for e in journal[died:] if e["event"] == "attached") == [
+        (0, "orchestrator"), (1, "orchestrator"), (2, "orchestrator")]  # the hand agent in a worker of the run's
