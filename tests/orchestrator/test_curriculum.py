@@ -50,3 +50,10 @@ def test_random_only_curricula_need_a_roster(tmp_path):
     assert c.agent_colours == (0, 1, 0, 1) and c.total_ticks == 6
     with pytest.raises(CurriculumError, match="do not fit"):
         load_curriculum(path, agents=20, cubes=9)
+
+
+def test_then_goes_on_with_random_placement_on_the_last_grid_and_roster(tmp_path):
+    path = write(tmp_path, "[[experiment]]\nticks=3\ntries=2\nrandom={width=6,height=9}\nagents=3\ncubes=2\n")
+    more = load_curriculum(path).then(50, 4).experiments[-1]
+    assert (more.width, more.height, more.ticks, more.tries, more.start) == (6, 9, 50, 4, None)
+    assert more.agent_colours == (0, 1, 0) and more.cube_colours == (0, 1)

@@ -73,6 +73,27 @@ def test_junk_is_refused_before_it_is_decoded():
         assert "does not start as one" not in str(error.value)
 
 
+def test_fields_a_type_does_not_have_are_ignored_in_maps_of_every_length_encoding():
+    """15 pairs is the largest fixmap (first byte 0x8f), 16 the smallest map 16 (0xde)."""
+    action = m.Action(0, 4, "t", 1)
+    for extra in (0, 9, 10, 11, 40):
+        payload = msgpack.packb({**GOOD, **{f"x{i}": i for i in range(extra)}})
+        assert m.decode(payload, m.Action) == action, (extra, hex(payload[0]))
+    assert {msgpack.packb({**GOOD, **{f"x{i}": i for i in range(n)}})[0] for n in (9, 10)} == {0x8F, 0xDE}
+
+
+def test_a_message_of_exactly_the_limit_is_decoded_one_byte_more_is_oversized():
+    def padded(size: int) -> bytes:
+        payload = msgpack.packb({**GOOD, "pad": "x" * (size - len(msgpack.packb({**GOOD, "pad": ""})) - 2)})
+        assert len(payload) == size
+        return payload
+
+    assert m.decode(padded(m.MAX_MESSAGE_BYTES), m.Action) == m.Action(0, 4, "t", 1)
+    with pytest.raises(m.ProtocolError) as error:
+        m.decode(padded(m.MAX_MESSAGE_BYTES + 1), m.Action)
+    assert error.value.kind == "oversized"
+
+
 def test_keys_of_a_run():
     keys = Keys("r-1")
     assert keys.tick(3) == "igrl/r-1/agent/3/tick" and keys.every_action == "igrl/r-1/agent/*/action"

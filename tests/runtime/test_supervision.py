@@ -213,5 +213,7 @@ def test_a_worker_attached_by_hand_exits_when_the_world_restarts_and_its_agent_c
     died = [e["event"] for e in journal].index("died")
     (hand,) = [e["agent"] for e in journal[:died] if e["event"] == "attached" and e["by"] == "hand"]
     assert final.meta["agents"][hand]["lineage"] == {"attached_by": "hand"}
-    assert sorted((e["agent"], e["by"]) for e in journal[died:] if e["event"] == "attached") == [
-        (0, "orchestrator"), (1, "orchestrator"), (2, "orchestrator")]  # the hand agent in a worker of the run's
+    back = [e for e in journal[died:] if e["event"] == "attached"]  # the hand agent in a worker of the run's
+    assert sorted((e["agent"], e["by"]) for e in back) == [(0, "orchestrator"), (1, "orchestrator"),
+                                                           (2, "orchestrator")]
+    assert {e["tick"] for e in back} == {journal[died]["rewound_to"]} and journal[died]["rewound_to"] > 0

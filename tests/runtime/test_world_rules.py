@@ -55,22 +55,26 @@ def test_an_agent_is_detached_after_exactly_max_misses_deadlines_in_a_row(procs,
     assert rejections(watcher, 1) == {"agent": 1}
 
 
-def test_rewards_and_actions_go_by_agent_id_when_a_leave_left_a_gap(procs, session, endpoint):
-    watcher = world(procs, session, endpoint, "gap")
+@pytest.mark.parametrize("leaver", [0, 1])
+def test_rewards_and_actions_go_by_agent_id_when_a_leave_left_a_gap(procs, session, endpoint, leaver):
+    watcher = world(procs, session, endpoint, f"gap{leaver}")
     agents = [HandAgent(session, watcher, colour) for colour in (0, 0, 1)]  # ids 0, 1 yellow; 2 blue
-    agents[1].leave()
-    watcher.event("left", agent=agents[1].id)
+    agents[leaver].leave()
+    watcher.event("left", agent=leaver)
+    yellow, blue = agents[1 - leaver], agents[2]
     watcher.control("configure", width=6, height=3, cubes=[0, 1])
-    # The map's yellow agent is agent 0, its blue one agent 2: pushing toward each other they fuse.
+    # The map's yellow agent is the yellow one left, its blue one agent 2: pushing toward each other they fuse.
     played = asked(session, watcher, "try", ticks=3, map=ONE_PUSH)
-    rewards = {}
+    rewards, new_tries = {}, {}
     for _ in range(3):
-        for agent, action in ((agents[0], EAST), (agents[2], WEST)):
+        for agent, action in ((yellow, EAST), (blue, WEST)):
             tick = agent.next()
             rewards.setdefault(agent.id, []).append(tick.reward)
+            new_tries.setdefault(agent.id, []).append(tick.new_try)
             agent.answer(tick, action)
     fusions = fusions_of(played())
-    assert fusions[0] == 1 and rewards[0] == rewards[2] == [0.0] + [5.0 * f for f in fusions[:2]]
+    assert fusions[0] == 1 and rewards[yellow.id] == rewards[2] == [0.0] + [5.0 * f for f in fusions[:2]]
+    assert new_tries[yellow.id] == new_tries[2] == [True, False, False]
 
 
 def test_a_late_agent_does_not_act_and_its_late_answer_is_stale(procs, session, endpoint):

@@ -1,0 +1,147 @@
+"""The round of small deliberate bugs (tests/mutation/mutants.py), each put in a copy of the tree
+in turn, its tests run there, and the file restored; prints what each mutant did and the score.
+
+    python -m tests.mutation.run                  # every mutant
+    python -m tests.mutation.run NAME...          # some of them, by name
+    python -m tests.mutation.run --check          # only check that each mutant's text is found once
+    python -m tests.mutation.run --wait-for FILE  # run a step only while FILE exists (a shared machine)
+
+The copy is the committed tree (`git archive HEAD`) with its kernels built in place, in a temporary
+folder: the working tree is never touched.  Its tests run with the copy first on PYTHONPATH (and so
+do the processes they start).  First the tests of every mutant run on the unchanged copy (they must
+pass, or a mutant would look caught for nothing); then a mutant is caught when its tests fail
+(pytest's status 1 to 3) or run past `--timeout`, and survives when they pass."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from tests.mutation.mutants import MUTANTS, Mutant
+
+ROOT = Path(__file__).resolve().parents[2]
+PYTEST = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"]
+
+
+def wait_while_absent(path: Path | None) -> None:
+    while path is not None and not path.exists():
+        print(f"waiting for {path} ...", flush=True)
+        time.sleep(60)
+
+
+def copy_tree(into: Path) -> None:
+    """The committed tree in `into`, its kernels built in place."""
+    archive = subprocess.run(["git", "archive", "HEAD"], cwd=ROOT, check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=into, check=True,
+                   capture_output=True)
+
+
+def environment(tree: Path) -> dict:
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")])}
+
+
+def check_imports_from(tree: Path) -> None:
+    where = subprocess.run([sys.executable, "-c", "import world_service.engine as e; print(e.__file__)"], cwd=tree,
+                           env=environment(tree), check=True, capture_output=True, text=True).stdout.strip()
+    if not where.startswith(str(tree)):
+        raise SystemExit(f"the copy's tests would import {where}, not the copy's code")
+
+
+def pytest(tree: Path, tests: Sequence[str], timeout: float) -> tuple[str, str]:
+    """('passed' | 'failed' | 'timeout' | 'error', the first failure or the end of the output)."""
+    process = subprocess.Popen([*PYTEST, *tests], cwd=tree, env=environment(tree), stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        out, _ = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)  # pytest and every process its tests started
+        process.communicate()
+        return "timeout", f"still running after {timeout:g} s"
+    lines = out.strip().splitlines()
+    failed = [line for line in lines if line.startswith(("FAILED", "ERROR"))]
+    detail = failed[0] if failed else (lines[-1] if lines else "")
+    if process.returncode == 0:
+        return "passed", detail
+    return ("failed" if process.returncode in (1, 2, 3) else "error"), detail
+
+
+def distinct(tests: Sequence[str]) -> list[str]:
+    """The arguments without node ids of files given whole (pytest would run them twice)."""
+    files = {t for t in tests if "::" not in t}
+    return list(dict.fromkeys(t for t in tests if "::" not in t or t.split("::")[0] not in files))
+
+
+def mutate(tree: Path, mutant: Mutant) -> str:
+    """Put the mutant in; returns the file's original text."""
+    path = tree / mutant.file
+    original = path.read_text()
+    if original.count(mutant.old) != 1:
+        raise SystemExit(f"{mutant.name}: its text occurs {original.count(mutant.old)} times in {mutant.file}")
+    path.write_text(original.replace(mutant.old, mutant.new))
+    return original
+
+
+def restore(tree: Path, mutant: Mutant, original: str) -> None:
+    path = tree / mutant.file
+    path.write_text(original)
+    if path.read_text() != original:
+        raise SystemExit(f"{mutant.name}: {mutant.file} was not restored")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m tests.mutation.run", description=__doc__.split("\n\n")[0])
+    parser.add_argument("names", nargs="*", help="mutants to run (default: all)")
+    parser.add_argument("--check", action="store_true", help="only check each mutant's text; run nothing")
+    parser.add_argument("--timeout", type=float, default=600.0, help="seconds per mutant (default %(default)s)")
+    parser.add_argument("--wait-for", type=Path, metavar="FILE", help="run each step only while FILE exists")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the run on the unchanged copy")
+    args = parser.parse_args(argv)
+    known = {m.name: m for m in MUTANTS}
+    if len(known) != len(MUTANTS) or (unknown := [n for n in args.names if n not in known]):
+        raise SystemExit(f"unknown or repeated mutant names: {unknown or 'repeated'}")
+    chosen = [known[n] for n in args.names] if args.names else list(MUTANTS)
+    with tempfile.TemporaryDirectory(prefix="igrl-mutants-") as folder:
+        tree = Path(folder)
+        copy_tree(tree)
+        for mutant in chosen:
+            restore(tree, mutant, mutate(tree, mutant))
+        if args.check:
+            print(f"{len(chosen)} mutants, each found once in the committed tree")
+            return 0
+        check_imports_from(tree)
+        if not args.no_baseline:
+            wait_while_absent(args.wait_for)
+            outcome, detail = pytest(tree, distinct([t for m in chosen for t in m.tests]), 4 * args.timeout)
+            if outcome != "passed":
+                raise SystemExit(f"the tests fail on the unchanged tree ({outcome}): {detail}")
+        survivors, began = [], time.monotonic()
+        for i, mutant in enumerate(chosen, 1):
+            wait_while_absent(args.wait_for)
+            original, started = mutate(tree, mutant), time.monotonic()
+            try:
+                outcome, detail = pytest(tree, mutant.tests, args.timeout)
+            finally:
+                restore(tree, mutant, original)
+            if outcome == "error":
+                raise SystemExit(f"{mutant.name}: pytest could not run its tests: {detail}")
+            caught = outcome != "passed"
+            if not caught:
+                survivors.append(mutant)
+            print(f"{i:3d}/{len(chosen)} {'caught  ' if caught else 'SURVIVED'} {mutant.name} ({mutant.file}, "
+                  f"{mutant.kind}; {time.monotonic() - started:.0f} s): {detail}", flush=True)
+        caught = len(chosen) - len(survivors)
+        print(f"\n{caught} of {len(chosen)} mutants caught ({100 * caught / len(chosen):.1f}%) in "
+              f"{(time.monotonic() - began) / 60:.0f} min; survivors: {', '.join(m.name for m in survivors) or 'none'}")
+    return 0 if not survivors else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
