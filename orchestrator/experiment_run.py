@@ -49,6 +49,8 @@ class ExperimentConfig:
     """Also write the results as TensorBoard scalars into this folder (the `tracking` extra)."""
     command: str = ""
     """What to record as the command that ran it."""
+    auto_grid: bool = False
+    """table2: also the grid of the automatic curriculum (`experiments.AUTO_GRID`)."""
 
     def folder(self) -> Path:
         if self.out is not None:
@@ -67,8 +69,10 @@ class ExperimentConfig:
                 raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and "
                                  f"{scale.curve_ticks}")
         tune = self.name == "tune"
+        if self.auto_grid and self.name != "table2":
+            raise UsageError(f"--auto-grid is a grid of table2, not of {self.name}")
         return ex.Settings(self.name, tuple(self.seeds), scale, self.alphas if tune else (), self.betas if tune else (),
-                           self.quick)
+                           self.quick, self.auto_grid)
 
 
 def run_experiment(config: ExperimentConfig, report: Report = lambda _: None) -> tuple[dict, str | None]:
@@ -174,7 +178,7 @@ def summary(result: dict) -> str:
     if result.get("quick"):
         lines[1:1] = ["--quick: small budgets, a smoke test; these numbers are not comparable with the paper's", ""]
     if kind == "table2":
-        for grid in ex.GRIDS:
+        for grid in dict.fromkeys(c["grid"] for c in result["cells"]):
             cells = {(c["agents"], c["cubes"]): c for c in result["cells"] if c["grid"] == grid}
             agents = sorted({a for a, _ in cells})
             lines.append(f"{grid}: fusions per 1000 ticks, mean [95% CI] (paper's Table 2 in parentheses)")

@@ -85,10 +85,19 @@ QUICK = Scale(10, 4_000, 8, 20, 500, 16_000, 2_000, 4, 4, ((2, 2), (8, 4), (20, 
 
 def paper_curriculum(scale: Scale) -> Curriculum:
     """The reconstructed paper curriculum (tries scaled), then 8x8 learning."""
-    paper = load_curriculum("paper")
-    scaled = Curriculum(tuple(replace(e, tries=max(1, e.tries // scale.curriculum_scale))
-                              for e in paper.experiments), paper.source)
+    scaled = _scaled(load_curriculum("paper"), scale)
     return scaled.then(scale.try_ticks, scale.then_ticks // scale.try_ticks) if scale.then_ticks else scaled
+
+
+def auto_curriculum(scale: Scale, cubes: int) -> Curriculum:
+    """The shipped automatic curriculum (`--curriculum auto`) for 2 agents and `cubes` cubes, its
+    tries scaled as the paper curriculum's: as many ticks as the paper curriculum alone."""
+    return _scaled(load_curriculum("auto", 2, cubes), scale)
+
+
+def _scaled(curriculum: Curriculum, scale: Scale) -> Curriculum:
+    return Curriculum(tuple(replace(e, tries=max(1, e.tries // scale.curriculum_scale))
+                            for e in curriculum.experiments), curriculum.source)
 
 
 def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
@@ -103,10 +112,12 @@ def learn_2a2c(seed: int, scale: Scale, learner: LearnerSpec = DEFAULT_LEARNER,
 
 
 def learn_in_group(seed: int, scale: Scale, agents: int, cubes: int, start: PolicyTables | None, ticks: int,
-                   batch: int, rules: Rules = Rules(), runtimes: RuntimeFactory = in_process) -> TrainResult:
-    """Learning in a group on 10x10 random placement, from scratch or from copies of `start`."""
+                   batch: int, rules: Rules = Rules(), runtimes: RuntimeFactory = in_process,
+                   phase: int = 3) -> TrainResult:
+    """Learning in a group on 10x10 random placement, from scratch or from copies of `start`
+    (`phase` names the run seed's phase: 3, or 6 for the groups grown from the automatic curriculum)."""
     curriculum = random_placement(10, 10, agents, cubes, scale.try_ticks, ticks // scale.try_ticks)
-    config = RunConfig(curriculum, derived_seed(seed, 3, agents, cubes, start is not None), batch,
+    config = RunConfig(curriculum, derived_seed(seed, phase, agents, cubes, start is not None), batch,
                        rules=rules, window=scale.window, start=start)
     return train(config, runtimes)
 
@@ -138,6 +149,9 @@ def over_seeds(values: list[Interval]) -> dict:
 
 NAMES = ("table2", "fig2", "fig3", "fig4", "tune")
 GRIDS = ("fixed-2a2c", "random", "heuristic", "learned-in-group")
+AUTO_GRID = "auto"
+"""Table 2's grid of the automatic curriculum (Settings.auto_grid): pairs through `auto_curriculum`
+with the cell's cubes, grown to the cell's group and learning in it as learned-in-group does."""
 
 
 @dataclass(frozen=True)
@@ -151,6 +165,12 @@ class Settings:
     betas: tuple[float, ...] = ()
     quick: bool = False
     """`scale` is the quick setting (a record for the results; the units do not read it)."""
+    auto_grid: bool = False
+    """table2: also the grid of the automatic curriculum (AUTO_GRID), as units of their own."""
+
+    @property
+    def grids(self) -> tuple[str, ...]:
+        return GRIDS + ((AUTO_GRID,) if self.auto_grid else ())
 
 
 @dataclass(frozen=True)
@@ -165,7 +185,8 @@ class Unit:
 
 
 Memo = dict
-"""Learned 2a2c tables by (seed, curriculum_only) within one process: every unit of a seed needs them."""
+"""Learned 2a2c tables by (seed, curriculum_only), and by (seed, AUTO_GRID, cubes) the pairs of the automatic
+curriculum, within one process: every unit of a seed needs them."""
 
 
 def units(settings: Settings) -> list[Unit]:
@@ -174,8 +195,12 @@ def units(settings: Settings) -> list[Unit]:
     pair = 2 * paper_curriculum(s).total_ticks * s.train_batch  # agent-ticks of one 2a2c learning
     measure_cost = s.series * s.series_ticks
     if name == "table2":
-        return [Unit((seed, a, c), a * (4 * measure_cost + s.group_ticks(a) * s.group_batch),
-                     f"seed {seed}: {a} agents, {c} cubes") for seed in settings.seeds for a, c in s.cells]
+        cells = [Unit((seed, a, c), a * (4 * measure_cost + s.group_ticks(a) * s.group_batch),
+                      f"seed {seed}: {a} agents, {c} cubes") for seed in settings.seeds for a, c in s.cells]
+        auto_pair = 2 * auto_curriculum(s, 2).total_ticks * s.train_batch
+        return cells + [Unit((seed, a, c, AUTO_GRID), auto_pair + a * (measure_cost + s.group_ticks(a) * s.group_batch),
+                             f"seed {seed}: {a} agents, {c} cubes, {AUTO_GRID}")
+                        for seed in settings.seeds for a, c in s.cells if settings.auto_grid]
     if name == "fig2":
         return [Unit((seed, curve), pair, f"seed {seed}: {curve}") for seed in settings.seeds
                 for curve in ("incremental", "raw")]
@@ -199,6 +224,15 @@ def play(settings: Settings, key: tuple, runtimes: RuntimeFactory = in_process, 
                                                      runtimes=runtimes).tables
         return memo[seed, curriculum_only]
 
+    if settings.name == "table2" and len(key) == 4:
+        seed, agents, cubes, _ = key
+        if (seed, AUTO_GRID, cubes) not in memo:
+            config = RunConfig(auto_curriculum(s, cubes), derived_seed(seed, 5, cubes), s.train_batch,
+                               window=s.window)
+            memo[seed, AUTO_GRID, cubes] = train(config, runtimes).tables
+        grown = learn_in_group(seed, s, agents, cubes, memo[seed, AUTO_GRID, cubes], s.group_ticks(agents),
+                               s.group_batch, runtimes=runtimes, phase=6).tables
+        return {AUTO_GRID: asdict(measure(seed, s, agents, cubes, grown, runtimes))}
     if settings.name == "table2":
         seed, agents, cubes = key
         grown = learn_in_group(seed, s, agents, cubes, learned(seed, curriculum_only=True), s.group_ticks(agents),
@@ -223,15 +257,19 @@ def assemble(settings: Settings, pieces: dict[tuple, dict]) -> dict:
     """The experiment's result from the pieces of all its units."""
     s, seeds, name = settings.scale, settings.seeds, settings.name
     if name == "table2":
+        def piece(seed: int, a: int, c: int, grid: str) -> Interval:
+            return Interval(**pieces[(seed, a, c) + ((AUTO_GRID,) if grid == AUTO_GRID else ())][grid])
+
         cells = [{"grid": grid, "agents": a, "cubes": c,
-                  **over_seeds([Interval(**pieces[seed, a, c][grid]) for seed in seeds]),
-                  "paper": PAPER_TABLE2[(a, c)], "seeds": list(seeds)} for grid in GRIDS for a, c in s.cells]
+                  **over_seeds([piece(seed, a, c, grid) for seed in seeds]),
+                  "paper": PAPER_TABLE2[(a, c)], "seeds": list(seeds)} for grid in settings.grids for a, c in s.cells]
+        auto = {"auto_2a_ticks": auto_curriculum(s, 2).total_ticks} if settings.auto_grid else {}
         return {"experiment": "table2", "cells": cells,
                 "budgets": {"2a2c_ticks": paper_curriculum(s).total_ticks,
                             "grown_from_ticks": paper_curriculum(replace(s, then_ticks=0)).total_ticks,
                             "group_agent_ticks": s.group_agent_ticks,
                             "group_ticks": {str(a): s.group_ticks(a) for a in sorted({a for a, _ in s.cells})},
-                            "series": s.series, "series_ticks": s.series_ticks}}
+                            "series": s.series, "series_ticks": s.series_ticks, **auto}}
     if name == "fig2":
         total = paper_curriculum(s).total_ticks
         curriculum_ticks = total - s.then_ticks

@@ -102,7 +102,7 @@ def _table2(plt, result: dict, folder: Path) -> Path:
     cubes = sorted({c["cubes"] for c in result["cells"]})
     fig, axes = plt.subplots(1, len(cubes), figsize=(3.2 * len(cubes), 3.6), sharey=True, squeeze=False)
     for ax, n_cubes in zip(axes[0], cubes):
-        for grid in ("learned-in-group", "fixed-2a2c", "heuristic", "random"):
+        for grid in ("auto", "learned-in-group", "fixed-2a2c", "heuristic", "random"):
             cells = sorted((c for c in result["cells"] if c["grid"] == grid and c["cubes"] == n_cubes),
                            key=lambda c: c["agents"])
             if cells:

@@ -68,6 +68,9 @@ def add_parsers(sub, formatter) -> None:
                    "(for a job array; join the shares' folders with igrl experiment merge)")
     p.add_argument("--tensorboard", metavar="DIR", help="also write the results as TensorBoard scalars into DIR "
                    "(needs pip install 'igrl[tracking]'; docs/cli.md)")
+    p.add_argument("--auto-grid", action="store_true", help="table2: also the grid of the automatic curriculum "
+                   "(pairs through --curriculum auto with the cell's cubes, grown to the cell's group and learning in "
+                   "it as learned-in-group does; docs/results.md)")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=experiment)
@@ -129,7 +132,8 @@ def experiment(args: argparse.Namespace) -> int:
     config = ExperimentConfig(args.name, tuple(seeds_of(args.seeds)), args.quick, args.out and Path(args.out),
                               tuple(numbers_of(args.alphas, "--alphas", 0.0, 1e6)),
                               tuple(numbers_of(args.betas, "--betas", 0.0, 1.0)), args.try_ticks, args.runtime,
-                              args.jobs, args.shard, args.tensorboard and Path(args.tensorboard), command)
+                              args.jobs, args.shard, args.tensorboard and Path(args.tensorboard), command,
+                              args.auto_grid)
     report = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     try:
         result, missing = run_experiment(config, report)

@@ -36,6 +36,19 @@ def test_table2_quick(tmp_path):
     assert cells["fixed-2a2c", 2, 2]["paper"] == 40.4
 
 
+def test_table2_quick_with_the_grid_of_the_automatic_curriculum(tmp_path):
+    """--auto-grid adds a grid of units of its own; the other grids keep their numbers."""
+    result = experiment("table2", tmp_path / "auto", "--auto-grid")
+    without = experiment("table2", tmp_path / "plain")
+    cells = {(c["grid"], c["agents"], c["cubes"]): c["mean"] for c in result["cells"]}
+    assert {(g, a, c): m for (g, a, c), m in cells.items() if g != "auto"} == \
+        {(c["grid"], c["agents"], c["cubes"]): c["mean"] for c in without["cells"]}
+    assert [a for g, a, _ in cells if g == "auto"] == [2, 8, 20]
+    assert result["budgets"]["auto_2a_ticks"] == 6000  # the shipped 60,000 ticks at a tenth
+    for agents, cubes in ((8, 4), (20, 10)):  # 2.3 and 4.1 against random's 0.2 and 1.1
+        assert cells["auto", agents, cubes] > 2 * cells["random", agents, cubes] + 1.5
+
+
 def test_fig2_quick_the_curriculum_beats_raw_learning(tmp_path):
     result = experiment("fig2", tmp_path)
     incremental = [p for p in result["points"] if p["curve"] == "incremental"]
