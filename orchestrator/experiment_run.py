@@ -49,8 +49,8 @@ class ExperimentConfig:
     """Also write the results as TensorBoard scalars into this folder (the `tracking` extra)."""
     command: str = ""
     """What to record as the command that ran it."""
-    auto_grid: bool = False
-    """table2: also the grid of the automatic curriculum (`experiments.AUTO_GRID`)."""
+    with_auto: bool = False
+    """Also the automatic curriculum: table2's grid `experiments.AUTO_GRID`, fig2's curve."""
 
     def folder(self) -> Path:
         if self.out is not None:
@@ -69,10 +69,10 @@ class ExperimentConfig:
                 raise UsageError(f"--try-ticks {scale.try_ticks} must divide {scale.then_ticks} and "
                                  f"{scale.curve_ticks}")
         tune = self.name == "tune"
-        if self.auto_grid and self.name != "table2":
-            raise UsageError(f"--auto-grid is a grid of table2, not of {self.name}")
+        if self.with_auto and self.name not in ("table2", "fig2"):
+            raise UsageError(f"--with-auto adds a grid to table2 and a curve to fig2, not to {self.name}")
         return ex.Settings(self.name, tuple(self.seeds), scale, self.alphas if tune else (), self.betas if tune else (),
-                           self.quick, self.auto_grid)
+                           self.quick, self.with_auto)
 
 
 def run_experiment(config: ExperimentConfig, report: Report = lambda _: None) -> tuple[dict, str | None]:

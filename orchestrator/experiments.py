@@ -150,7 +150,7 @@ def over_seeds(values: list[Interval]) -> dict:
 NAMES = ("table2", "fig2", "fig3", "fig4", "tune")
 GRIDS = ("fixed-2a2c", "random", "heuristic", "learned-in-group")
 AUTO_GRID = "auto"
-"""Table 2's grid of the automatic curriculum (Settings.auto_grid): pairs through `auto_curriculum`
+"""Table 2's grid of the automatic curriculum (Settings.with_auto): pairs through `auto_curriculum`
 with the cell's cubes, grown to the cell's group and learning in it as learned-in-group does."""
 
 
@@ -165,12 +165,12 @@ class Settings:
     betas: tuple[float, ...] = ()
     quick: bool = False
     """`scale` is the quick setting (a record for the results; the units do not read it)."""
-    auto_grid: bool = False
-    """table2: also the grid of the automatic curriculum (AUTO_GRID), as units of their own."""
+    with_auto: bool = False
+    """Also the automatic curriculum, as units of their own: table2's grid AUTO_GRID, fig2's curve "auto"."""
 
     @property
     def grids(self) -> tuple[str, ...]:
-        return GRIDS + ((AUTO_GRID,) if self.auto_grid else ())
+        return GRIDS + ((AUTO_GRID,) if self.with_auto else ())
 
 
 @dataclass(frozen=True)
@@ -200,10 +200,10 @@ def units(settings: Settings) -> list[Unit]:
         auto_pair = 2 * auto_curriculum(s, 2).total_ticks * s.train_batch
         return cells + [Unit((seed, a, c, AUTO_GRID), auto_pair + a * (measure_cost + s.group_ticks(a) * s.group_batch),
                              f"seed {seed}: {a} agents, {c} cubes, {AUTO_GRID}")
-                        for seed in settings.seeds for a, c in s.cells if settings.auto_grid]
+                        for seed in settings.seeds for a, c in s.cells if settings.with_auto]
     if name == "fig2":
         return [Unit((seed, curve), pair, f"seed {seed}: {curve}") for seed in settings.seeds
-                for curve in ("incremental", "raw")]
+                for curve in ("incremental", "raw") + (("auto",) if settings.with_auto else ())]
     if name in ("fig3", "fig4"):
         labels = ("scratch", "cloned") if name == "fig4" else ("scratch",)
         return [Unit((seed, a, c, label), a * s.curve_ticks * s.curve_batch, f"seed {seed}: {a}a{c}c {label}")
@@ -263,7 +263,7 @@ def assemble(settings: Settings, pieces: dict[tuple, dict]) -> dict:
         cells = [{"grid": grid, "agents": a, "cubes": c,
                   **over_seeds([piece(seed, a, c, grid) for seed in seeds]),
                   "paper": PAPER_TABLE2[(a, c)], "seeds": list(seeds)} for grid in settings.grids for a, c in s.cells]
-        auto = {"auto_2a_ticks": auto_curriculum(s, 2).total_ticks} if settings.auto_grid else {}
+        auto = {"auto_2a_ticks": auto_curriculum(s, 2).total_ticks} if settings.with_auto else {}
         return {"experiment": "table2", "cells": cells,
                 "budgets": {"2a2c_ticks": paper_curriculum(s).total_ticks,
                             "grown_from_ticks": paper_curriculum(replace(s, then_ticks=0)).total_ticks,
@@ -275,6 +275,8 @@ def assemble(settings: Settings, pieces: dict[tuple, dict]) -> dict:
         curriculum_ticks = total - s.then_ticks
         points = (_curve_points([pieces[seed, "incremental"] for seed in seeds], "incremental", curriculum_ticks)
                   + _curve_points([pieces[seed, "raw"] for seed in seeds], "raw"))
+        if settings.with_auto:
+            points += _curve_points([pieces[seed, "auto"] for seed in seeds], "auto", auto_curriculum(s, 2).total_ticks)
         return {"experiment": "fig2", "points": points, "curriculum_ticks": curriculum_ticks, "ticks": total,
                 "seeds": list(seeds)}
     if name in ("fig3", "fig4"):
@@ -295,11 +297,15 @@ def run(settings: Settings, runtimes: RuntimeFactory = in_process) -> dict:
 
 
 def _fig2_config(seed: int, scale: Scale, curve: str) -> RunConfig:
-    """fig2's two runs of a seed: the curriculum then 8x8 learning, or 8x8 from scratch for as
-    many ticks in all, in tries as long as the curriculum's last ones if they fit."""
+    """fig2's runs of a seed: the curriculum then 8x8 learning, or 8x8 from scratch for as
+    many ticks in all, in tries as long as the curriculum's last ones if they fit, or the
+    automatic curriculum then the same 8x8 learning."""
     incremental = paper_curriculum(scale)
     if curve == "incremental":
         return RunConfig(incremental, derived_seed(seed, 4), scale.train_batch, window=scale.window)
+    if curve == "auto":
+        auto = auto_curriculum(scale, 2).then(scale.try_ticks, scale.then_ticks // scale.try_ticks)
+        return RunConfig(auto, derived_seed(seed, 4), scale.train_batch, window=scale.window)
     total = incremental.total_ticks
     try_ticks = math.gcd(total, scale.try_ticks)
     return RunConfig(random_placement(8, 8, 2, 2, try_ticks, total // try_ticks), derived_seed(seed, 4),

@@ -80,7 +80,7 @@ def settings_of(data: dict, where: str) -> Settings:
         scale["cells"] = tuple(tuple(c) for c in scale["cells"])
         scale["groups"] = tuple(tuple(g) for g in scale["groups"])
         return Settings(data["name"], tuple(data["seeds"]), Scale(**scale), tuple(data["alphas"]),
-                        tuple(data["betas"]), bool(data["quick"]), bool(data.get("auto_grid", False)))
+                        tuple(data["betas"]), bool(data["quick"]), bool(data.get("with_auto", False)))
     except (KeyError, TypeError, ValueError) as e:
         raise UsageError(f"{where}: not an experiment's settings ({e})") from None
 

@@ -68,9 +68,9 @@ def add_parsers(sub, formatter) -> None:
                    "(for a job array; join the shares' folders with igrl experiment merge)")
     p.add_argument("--tensorboard", metavar="DIR", help="also write the results as TensorBoard scalars into DIR "
                    "(needs pip install 'igrl[tracking]'; docs/cli.md)")
-    p.add_argument("--auto-grid", action="store_true", help="table2: also the grid of the automatic curriculum "
-                   "(pairs through --curriculum auto with the cell's cubes, grown to the cell's group and learning in "
-                   "it as learned-in-group does; docs/results.md)")
+    p.add_argument("--with-auto", action="store_true", help="also the automatic curriculum: table2, a grid (pairs "
+                   "through --curriculum auto with the cell's cubes, grown to the cell's group and learning in it as "
+                   "learned-in-group does); fig2, a curve (--curriculum auto then the 8x8 learning); docs/results.md")
     p.add_argument("--json", action="store_true", help="print the results as JSON (docs/cli.md)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=experiment)
@@ -133,7 +133,7 @@ def experiment(args: argparse.Namespace) -> int:
                               tuple(numbers_of(args.alphas, "--alphas", 0.0, 1e6)),
                               tuple(numbers_of(args.betas, "--betas", 0.0, 1.0)), args.try_ticks, args.runtime,
                               args.jobs, args.shard, args.tensorboard and Path(args.tensorboard), command,
-                              args.auto_grid)
+                              args.with_auto)
     report = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     try:
         result, missing = run_experiment(config, report)

@@ -37,8 +37,8 @@ def test_table2_quick(tmp_path):
 
 
 def test_table2_quick_with_the_grid_of_the_automatic_curriculum(tmp_path):
-    """--auto-grid adds a grid of units of its own; the other grids keep their numbers."""
-    result = experiment("table2", tmp_path / "auto", "--auto-grid")
+    """--with-auto adds a grid of units of its own; the other grids keep their numbers."""
+    result = experiment("table2", tmp_path / "auto", "--with-auto")
     without = experiment("table2", tmp_path / "plain")
     cells = {(c["grid"], c["agents"], c["cubes"]): c["mean"] for c in result["cells"]}
     assert {(g, a, c): m for (g, a, c), m in cells.items() if g != "auto"} == \
@@ -56,6 +56,14 @@ def test_fig2_quick_the_curriculum_beats_raw_learning(tmp_path):
     assert incremental and raw and incremental[-1]["tick"] == raw[-1]["tick"]
     assert all(p["tick"] > result["curriculum_ticks"] for p in incremental)
     assert incremental[-1]["mean"] > raw[-1]["mean"] + 2
+
+
+def test_fig2_quick_with_the_automatic_curriculum_beats_raw_learning_too(tmp_path):
+    result = experiment("fig2", tmp_path, "--with-auto")
+    auto = [p for p in result["points"] if p["curve"] == "auto"]
+    raw = [p for p in result["points"] if p["curve"] == "raw"]
+    assert auto[0]["tick"] == 6500 and auto[-1]["tick"] == 10_000  # after its 6,000 ticks, 4,000 on 8x8
+    assert auto[-1]["mean"] > raw[-1]["mean"] + 2  # 3.2 against 0.0
 
 
 @pytest.mark.parametrize("name", ["fig3", "fig4"])
