@@ -23,6 +23,7 @@ import signal
 import sys
 import threading
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -98,6 +99,8 @@ class Worker:
         self.lineage = dict(config.lineage)
         self.ticks = 0
         self.last_tick = 0
+        self.rejections: Counter = Counter()  # messages on its tick key refused, by kind
+        self._signed = 0  # the number of the last message of its world taken
         self.reason = ""
         self.world_gone = False
         self._checkpointed_at = 0
@@ -164,7 +167,10 @@ class Worker:
 
     def _tick(self, sample) -> None:
         try:
-            message = m.decode(sample.payload.to_bytes(), *self._ticks)
+            payload = sample.payload.to_bytes()
+            number = m.check_signed(payload, self.welcome.tick_key, self._signed)  # from its world, new, or refused
+            message = m.decode(payload, *self._ticks)
+            self._signed = number
             if type(message) is m.Ticks:
                 raw, reward = message.arrays(self.batch)
             elif type(message) is m.Tick:
@@ -175,7 +181,10 @@ class Worker:
                 else:
                     raw[0] = message.obs
         except m.ProtocolError as error:
-            log.warning("agent %d: rejected a message on its tick key: %s", self.agent, error)
+            self.rejections[error.kind] += 1
+            log.log(logging.WARNING if self.rejections[error.kind] == 1 else logging.DEBUG,
+                    "agent %d: rejected a message on its tick key (%d of kind %s so far): %s", self.agent,
+                    self.rejections[error.kind], error.kind, error)
             return
         if type(message) is m.Stop:
             self.reason = f"stopped by the world: {message.reason}"
@@ -290,9 +299,10 @@ def run_worker(config: WorkerConfig, prog: str = "igrl worker") -> int:
                 saved = worker.save()
                 worker.close()
             where = f"; parameters saved to {saved}" if saved else ""
+            refused = "".join(f", {n} {kind}" for kind, n in sorted(worker.rejections.items()))
             print(f"{prog}: agent {worker.agent} ({m.COLOURS[config.colour]}, {config.learner.name}) "
-                  f"acted {worker.ticks} ticks in {time.monotonic() - began:.1f} s, {worker.reason}{where}",
-                  file=sys.stderr)
+                  f"acted {worker.ticks} ticks in {time.monotonic() - began:.1f} s, {worker.reason}{where}"
+                  + (f"; refused on its tick key{refused[1:]}" if refused else ""), file=sys.stderr)
             return 1 if worker.world_gone else 0
     finally:
         for s, handler in previous.items():

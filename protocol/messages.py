@@ -20,6 +20,7 @@ turns any payload into a message of an accepted type or raises ProtocolError, wh
 
 from __future__ import annotations
 
+import hmac
 import math
 import threading
 from dataclasses import dataclass, field, fields
@@ -43,7 +44,8 @@ YELLOW, BLUE = 0, 1  # colours on the wire: indices into COLOURS
 
 
 class ProtocolError(ValueError):
-    """A message refused; `kind` is one of REJECTION_KINDS."""
+    """A message refused; `kind` is one of REJECTION_KINDS (the world's), or "mac" (a worker's:
+    a tick or stop its world did not sign)."""
 
     def __init__(self, kind: str, detail: str) -> None:
         super().__init__(f"{kind}: {detail}")
@@ -194,12 +196,15 @@ class Welcome(Message):
     """One seed per world, in world order: the batch is their number."""
     tick: int
     rules: dict = field(default_factory=dict)
+    tick_key: bytes = b""
+    """The key of the MAC the world puts on this agent's ticks and stops (section 6), sent to it alone."""
 
     @classmethod
     def read(cls, d):
         return cls(int_field(d, "agent", 0, I63), int_field(d, "colour", 0, 1), str_field(d, "token", 64),
                    str_field(d, "run", 64),
-                   seeds_field(d, "world_seeds"), int_field(d, "tick", 0, I63), table_field(d, "rules"))
+                   seeds_field(d, "world_seeds"), int_field(d, "tick", 0, I63), table_field(d, "rules"),
+                   bytes_field(d, "tick_key") if "tick_key" in d else b"")
 
 
 @dataclass(slots=True)
@@ -541,6 +546,35 @@ def encode(message: Message) -> bytes:
     if packer is None:
         packer = _local.packer = msgpack.Packer(use_bin_type=True)
     return packer.pack({"v": PROTOCOL_VERSION, "type": message.TYPE, **message.body()})
+
+
+MAC_BYTES = 16
+_MAC_TAIL = b"\xa3mac\xc4\x18"  # the key "mac", then a bin 8 of 24 bytes: the number, then the MAC
+
+
+def encode_signed(message: Message, key: bytes, number: int) -> bytes:
+    """The message with a last field `mac` of 24 bytes: the message's number (uint64, big-endian,
+    rising from 1 for each agent), then the first 16 bytes of HMAC-SHA256(key, every byte of the
+    payload before those 16), which end the payload (section 6)."""
+    packer = getattr(_local, "packer", None)
+    if packer is None:
+        packer = _local.packer = msgpack.Packer(use_bin_type=True)
+    head = packer.pack({"v": PROTOCOL_VERSION, "type": message.TYPE, **message.body(),
+                        "mac": number.to_bytes(8, "big") + bytes(MAC_BYTES)})[:-MAC_BYTES]
+    return head + hmac.digest(key, head, "sha256")[:MAC_BYTES]
+
+
+def check_signed(payload: bytes, key: bytes, after: int) -> int:
+    """The number of a message signed with `key` and numbered past `after` (a copy of one taken
+    already is not), or ProtocolError ("mac")."""
+    head, mac = payload[:-MAC_BYTES], payload[-MAC_BYTES:]
+    if len(payload) < MAC_BYTES + 8 + len(_MAC_TAIL) or head[-8 - len(_MAC_TAIL):-8] != _MAC_TAIL \
+            or not hmac.compare_digest(hmac.digest(key, head, "sha256")[:MAC_BYTES], mac):
+        raise ProtocolError("mac", "no valid MAC of this agent's world on it")
+    number = int.from_bytes(head[-8:], "big")
+    if number <= after:
+        raise ProtocolError("mac", f"message {number} of the world again (a copy; {after} taken)")
+    return number
 
 
 _MAP_FIRST_BYTES = frozenset([*range(0x80, 0x90), 0xDE, 0xDF])

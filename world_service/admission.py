@@ -25,6 +25,15 @@ class Agent:
     learner: str
     label: str
     welcomed: float
+    tick_key: bytes = b""
+    """The key of the MAC on this agent's ticks and stops (messages.encode_signed)."""
+    signed: int = 0
+    """Ticks and stops sent to it so far: the last one's number."""
+
+    def sign(self, message) -> bytes:
+        """The next message to this agent, numbered and signed."""
+        self.signed += 1
+        return m.encode_signed(message, self.tick_key, self.signed)
     attached: bool = False
     ready: bool = False
     misses: int = 0
@@ -60,7 +69,8 @@ class Admission:
     def welcome(self, request: m.JoinRequest, slots: int, now: float) -> Agent:
         """A new agent with the next id (past the engine's `slots` and every welcomed one)."""
         agent_id = max(slots, max(self.agents, default=-1) + 1)
-        agent = Agent(agent_id, request.colour, secrets.token_hex(8), request.learner, request.label, now)
+        agent = Agent(agent_id, request.colour, secrets.token_hex(8), request.learner, request.label, now,
+                      secrets.token_bytes(32))
         self.agents[agent.id] = agent
         return agent
 

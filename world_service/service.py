@@ -192,7 +192,7 @@ class WorldService:
         log.info("agent %d (%s, %s, %r) welcomed", agent.id, m.COLOURS[agent.colour], agent.learner, agent.label)
         _reply(query, self.keys.join, m.Welcome(agent.id, agent.colour, agent.token, self.config.run,
                                                 [int(s) for s in self.world_seeds], self.engine.tick,
-                                                self.config.rules.as_dict()))
+                                                self.config.rules.as_dict(), agent.tick_key))
 
     def _alive(self, sample) -> None:
         agent = self.agents.get(self.keys.agent_of(sample.key_expr))
@@ -243,7 +243,7 @@ class WorldService:
         if agent.attached:
             self.core.remove_agent(agent.id)
             if kind != "left" and agent.publisher is not None:
-                agent.publisher.put(m.encode(m.Stop(reason)))
+                agent.publisher.put(agent.sign(m.Stop(reason)))
             agent.publisher.undeclare()
         elif agent.id == self.engine.n_agents:  # welcomed, never attached: give up the slot
             self.core.add_agent(agent.colour)
@@ -354,7 +354,7 @@ class WorldService:
         answers = {}
         for agent in agents:
             a = agent.id
-            agent.publisher.put(m.encode(m.tick_for(tick, raw[:, a], core.owed(a), core.starts(a))))
+            agent.publisher.put(agent.sign(m.tick_for(tick, raw[:, a], core.owed(a), core.starts(a))))
             answers[a] = WAIT
         self._collect(tick, answers)
         actions = core.no_actions()
@@ -387,7 +387,7 @@ class WorldService:
         """Send every attached agent the reward of its last action, and wait for the acks."""
         answers = {}
         for agent in self.attached():
-            agent.publisher.put(m.encode(m.tick_for(self.engine.tick, None, self.core.owed(agent.id), False)))
+            agent.publisher.put(agent.sign(m.tick_for(self.engine.tick, None, self.core.owed(agent.id), False)))
             answers[agent.id] = ACK
         self._playing = True
         try:

@@ -1,6 +1,8 @@
 """The wire contract: every message survives the codec, every malformed one is refused with
 its kind, keys parse, and the protocol page's test vectors hold."""
 
+import hashlib
+import hmac
 from pathlib import Path
 
 import msgpack
@@ -92,6 +94,39 @@ def test_a_message_of_exactly_the_limit_is_decoded_one_byte_more_is_oversized():
     with pytest.raises(m.ProtocolError) as error:
         m.decode(padded(m.MAX_MESSAGE_BYTES + 1), m.Action)
     assert error.value.kind == "oversized"
+
+
+TICK_VECTOR = ("87a17602a474797065a47469636ba47469636b07a36f62730ca6726577617264cb3ff0000000000000a76e65775f74727"
+               "9c2a36d6163c41800000000000000034f8f22aad444bb54ae9c3824f8179d18")
+"""docs/protocol.md, section 6: tick 7, obs 12, reward 1.0, no new try, message 3, key bytes 0..31."""
+
+
+def test_a_signed_tick_is_the_documented_recipe_and_its_test_vector():
+    key = bytes(range(32))
+    recipe = msgpack.packb({"v": V, "type": "tick", "tick": 7, "obs": 12, "reward": 1.0, "new_try": False,
+                            "mac": (3).to_bytes(8, "big") + bytes(16)})[:-16]
+    recipe += hmac.new(key, recipe, hashlib.sha256).digest()[:16]
+    assert m.encode_signed(m.Tick(7, 12, 1.0, False), key, 3) == recipe == bytes.fromhex(TICK_VECTOR)
+    assert m.check_signed(recipe, key, 2) == 3
+    assert m.decode(recipe, m.Tick) == m.Tick(7, 12, 1.0, False)  # the mac field is ignored by decode
+
+
+@pytest.mark.parametrize("how", ["replayed", "older", "wrong key", "a byte changed", "unsigned", "mac not last",
+                                 "cut short"])
+def test_a_tick_not_signed_by_its_world_for_a_new_number_is_refused(how):
+    key = bytes(range(32))
+    good = m.encode_signed(m.Ticks(9, bytes(4), bytes(16), True), key, 5)
+    payload, after = {
+        "replayed": (good, 5), "older": (good, 7), "wrong key": (m.encode_signed(m.Ticks(9, bytes(4), bytes(16), True),
+                                                                                  bytes(32), 5), 4),
+        "a byte changed": (good[:12] + bytes([good[12] ^ 1]) + good[13:], 4),
+        "unsigned": (m.encode(m.Ticks(9, bytes(4), bytes(16), True)), 4),
+        "mac not last": (msgpack.packb({"mac": good[-24:], **msgpack.unpackb(good[:-24] + bytes(24))}), 4),
+        "cut short": (good[:-1], 4),
+    }[how]
+    with pytest.raises(m.ProtocolError) as error:
+        m.check_signed(payload, key, after)
+    assert error.value.kind == "mac"
 
 
 def test_keys_of_a_run():

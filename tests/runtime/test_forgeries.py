@@ -82,3 +82,66 @@ def test_without_the_secret_nothing_reaches_a_run(tmp_path):
         run.stderr.close()
     assert answered == []
     assert np.array_equal(params.load(out).theta, params.load(tmp_path / "train.npz").theta)
+
+
+def insider(endpoint: str, secret: str, keys: Keys, stop: threading.Event, sent: list) -> None:
+    """A process of the run (it holds the secret) that sees every real tick: it puts each back
+    verbatim (a replay, its MAC valid but its number taken), a copy with every reward 1 signed with
+    a key of its own and a number far ahead, and an unsigned stop."""
+    import zenoh
+
+    seen: list = []
+    with open_session([ANY_LOOPBACK_PORT], [endpoint], secret=secret) as session:
+        subscriber = session.declare_subscriber(f"{keys.root}/agent/*/tick", seen.append,  # noqa: F841 (kept)
+                                                allowed_origin=zenoh.Locality.REMOTE)
+        own_key = bytes(32)
+        while not stop.is_set():
+            while seen:
+                sample = seen.pop(0)
+                payload, key = sample.payload.to_bytes(), str(sample.key_expr)
+                if not payload:
+                    continue  # a worker's own wake-up
+                message = m.decode(payload, m.Ticks, m.Stop)
+                session.put(key, payload)
+                if isinstance(message, m.Ticks):
+                    ones = np.ones(len(message.reward) // 8).tobytes()
+                    session.put(key, m.encode_signed(m.Ticks(message.tick, message.obs, ones, message.new_try),
+                                                     own_key, 10**9 + len(sent)))
+                session.put(key, m.encode(m.Stop("forged")))
+                sent.append(key)
+            time.sleep(0.001)
+
+
+def test_a_process_of_the_run_cannot_tick_or_stop_a_worker(tmp_path):
+    """Ticks and stops carry the world's MAC for that agent, with a rising number (docs/protocol.md,
+    section 6): a process that has the run's secret, sees the real ticks and replays, alters and
+    forges them, changes nothing, and the workers say they refused them."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text(CURRICULUM)
+    subprocess.run([IGRL, "train", "--curriculum", str(curriculum), *JOB, "--out", str(tmp_path / "train.npz")],
+                   check=True)
+    endpoint = free_loopback_endpoint()
+    out = tmp_path / "run.npz"
+    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), *JOB, "--out", str(out), "--run-id", "inside",
+                            "--listen", endpoint], stderr=subprocess.PIPE, text=True)
+    stop, sent = threading.Event(), []
+    secret_file = tmp_path / "run.npz.run" / "secret"
+    try:
+        deadline = time.monotonic() + 60
+        while not secret_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        forger = threading.Thread(target=insider, args=(endpoint, run_secret.read_file(secret_file), Keys("inside"),
+                                                        stop, sent))
+        forger.start()
+        assert run.wait(240) == 0, run.stderr.read()
+    finally:
+        stop.set()
+        forger.join(30)
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+        run.stderr.close()
+    assert len(sent) > 100  # it saw and answered many real ticks
+    logs = "".join(p.read_text() for p in (tmp_path / "run.npz.run").rglob("*.log"))
+    assert "refused on its tick key" in logs and " mac" in logs
+    assert np.array_equal(params.load(out).theta, params.load(tmp_path / "train.npz").theta)
