@@ -47,6 +47,11 @@ def try_(world: WorldService, args: dict) -> dict:
         start = None if text is None else parse_map(text, "control try map")
     except MapError as error:
         raise _refuse(str(error)) from None
+    if start is not None:
+        try:
+            world.engine.check_map(start, agents_may_differ=True)  # as play_try will load it
+        except ValueError as error:
+            raise _refuse(f"control try map: {error}") from None
     missed = world.missed
     fusions = world.play_try(ticks, start, place)
     return {"fusions": fusions.astype("<u4").tobytes(), "ticks": len(fusions), "tick": world.engine.tick,

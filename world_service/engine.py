@@ -186,13 +186,8 @@ class CubeWorld:
         of their colour go to random empty cells afterwards (by id, as a joining agent does)
         and the map's agents beyond the world's are left out.
         """
-        if (world_map.width, world_map.height) != (self.width, self.height):
-            raise ValueError(
-                f"map is {world_map.width}x{world_map.height}, the world {self.width}x{self.height}"
-            )
+        agents, cubes = self._matched(world_map, agents_may_differ)
         present = np.flatnonzero(self._agent_present)
-        agents = _match_by_colour(world_map.agents, present, self._agent_colour, "agents", agents_may_differ)
-        cubes = _match_by_colour(world_map.cubes, np.arange(self.n_cubes), self._cube_colour, "cubes")
         with self._unlocked():
             self._grid[:] = self._blank
             self._agent_cell[:] = NOT_ON_GRID
@@ -209,6 +204,21 @@ class CubeWorld:
                 self.kernel.random_cells(self.tick, agent, cells)
                 self._agent_cell[:, agent] = cells
                 self._grid[np.arange(self.batch), cells] = agent
+
+    def check_map(self, world_map: WorldMap, agents_may_differ: bool = False) -> None:
+        """ValueError, saying why, if `load_map` would refuse the map; nothing changes."""
+        self._matched(world_map, agents_may_differ)
+
+    def _matched(self, world_map: WorldMap, agents_may_differ: bool) -> tuple[list, list]:
+        """The map's agents and cubes paired with the world's ids (load_map's rule), or ValueError."""
+        if (world_map.width, world_map.height) != (self.width, self.height):
+            raise ValueError(
+                f"map is {world_map.width}x{world_map.height}, the world {self.width}x{self.height}"
+            )
+        present = np.flatnonzero(self._agent_present)
+        agents = _match_by_colour(world_map.agents, present, self._agent_colour, "agents", agents_may_differ)
+        cubes = _match_by_colour(world_map.cubes, np.arange(self.n_cubes), self._cube_colour, "cubes")
+        return agents, cubes
 
     def place_randomly(self) -> None:
         """Spec 5's random placement in every world: cubes first, then agents, all distinct."""

@@ -99,6 +99,9 @@ def test_igrl_attach_into_a_batched_run_plays_every_world_with_the_sources_table
                                                                            "tick": -5}),
     ("configure", {"width": 3, "height": 3, "cubes": [0, 1, 0, 1]}), ("try", {"ticks": True}), ("try", {"ticks": 0}),
     ("try", {"ticks": 5, "map": "Yb\n"}), ("try", {"ticks": 5, "place": 1}), ("view", {"on": 1}),
+    ("try", {"ticks": 5, "map": "......\n.yb...\n......\n"}),  # a map of another size than the world's 8x8
+    ("try", {"ticks": 5, "map": "........\n.yy.....\n" + "........\n" * 6}),  # 2 yellow cubes, the world 1
+    ("try", {"ticks": 5, "map": "........\n.y......\n" + "........\n" * 6}),  # no blue cube, the world 1
     ("remove", {"agent": "0"}),
 ])
 def test_control_arguments_are_checked_strictly_and_counted(procs, session, endpoint, op, args):
