@@ -56,7 +56,8 @@ class Admission:
     def refusal(self, request: m.JoinRequest, free_cells: int, stopping: bool) -> str | None:
         """Why a join cannot be welcomed, or None."""
         if request.batch not in (self.batch, m.ANY_BATCH):
-            return (f"this world plays {self.batch} worlds at once and an agent plays its part in all of them: join "
+            worlds = f"{self.batch} world{'s' if self.batch != 1 else ''}"
+            return (f"this world plays {worlds} at once and an agent plays its part in all of them: join "
                     f"with batch = {self.batch} (this join has {request.batch}; docs/protocol.md, section 5)")
         if stopping:
             return "the world is shutting down"
