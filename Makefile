@@ -62,6 +62,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_batched.py
 	$(BIN)/python bench/bench_backends.py
 	$(BIN)/python bench/bench_flood.py
+	$(BIN)/python bench/bench_sweep.py
 
 clean:
 	rm -rf $(VENV) .venv-3.* runs build world_service/*.so agent_worker/*.so

@@ -23,7 +23,8 @@ from .common import emit
 EXIT_INTERRUPTED = 130
 
 NAMES = (*ex.NAMES, "merge", "replot")
-ABOUT = """experiments (budgets per seed; times measured on a 2-core machine, one core, docs/results.md):
+ABOUT = """experiments (budgets per seed; times of one process on a 2-core machine, docs/results.md; --jobs
+plays seeds and cells side by side: table2 over 10 seeds took 2,293 s over 2 busy cores):
   table2  Table 2: the 25 cells of 2-20 agents and 2-10 cubes on 10x10, each measured fixed over 100
           series of 1000 ticks, four ways: the 2a2c pairs of the curriculum (32 per seed), random
           agents, a hand-written policy, and policies learned further in each group (1,600,000
