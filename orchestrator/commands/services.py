@@ -41,14 +41,14 @@ def add_parsers(sub, formatter) -> None:
 
     p = sub.add_parser("attach", formatter_class=formatter,
                        help="one more agent into a run that is going, in this process")
-    p.add_argument("run_id", metavar="RUN", type=run_id, help="the run's id (igrl run --run-id)")
+    add_run(p)
     worker_command.add_arguments(p, with_run=False)
     p.add_argument("--copy-from", type=int_in(0), metavar="AGENT",
                    help="start from the current table of this live agent of the run")
     p.set_defaults(handler=attach)
 
     p = sub.add_parser("watch", formatter_class=formatter, help="a run live: metrics, events and the grid")
-    p.add_argument("run_id", metavar="RUN", type=run_id, help="the run's id")
+    add_run(p)
     p.add_argument("--connect", type=endpoint, action="append", metavar="ENDPOINT",
                    help=f"the world's endpoint (default {DEFAULT_ENDPOINT})")
     p.add_argument("--secret-file", metavar="PATH", help=run_secret.SECRET_FILE_HELP)
@@ -63,8 +63,23 @@ def add_parsers(sub, formatter) -> None:
     p.set_defaults(handler=watch)
 
 
+def add_run(p: argparse.ArgumentParser) -> None:
+    """The run's id, RUN or --run RUN (as igrl world, worker and run take it)."""
+    p.add_argument("run_id", metavar="RUN", nargs="?", type=run_id,
+                   help="the run's id (igrl run --run-id); --run RUN says the same")
+    p.add_argument("--run", dest="run_option", type=run_id, help=argparse.SUPPRESS)
+
+
+def run_of(args: argparse.Namespace) -> str:
+    if args.run_id and args.run_option and args.run_id != args.run_option:
+        raise UsageError(f"two run ids, {args.run_id} and --run {args.run_option}: give one")
+    if not (args.run_id or args.run_option):
+        raise UsageError("the run's id is required: RUN, or --run RUN")
+    return args.run_id or args.run_option
+
+
 def attach(args: argparse.Namespace) -> int:
-    args.run = args.run_id
+    args.run = args.run_id = run_of(args)
     run_secret.use_file(args.secret_file)
     tls.use_files(args)
     if args.copy_from is not None:
@@ -98,9 +113,10 @@ def copied_policy(args: argparse.Namespace) -> tuple[np.ndarray, dict]:
 
 
 def watch(args: argparse.Namespace) -> int:
+    run = run_of(args)
     run_secret.use_file(args.secret_file)
     tls.use_files(args)
-    keys = Keys(args.run_id)
+    keys = Keys(run)
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     with open_session(default_listen(), args.connect or [DEFAULT_ENDPOINT]) as session:
         _await_world(session, keys, args.connect or [DEFAULT_ENDPOINT])

@@ -86,3 +86,18 @@ def test_counts_are_singular_or_plural(tmp_path):
     two = igrl("train", "--curriculum", tmp_path / "c.toml", "--batch", 2, "--out", tmp_path / "two.npz",
                "--quiet").stdout
     assert two.startswith("train: 2 worlds x 2 agents, 120 ticks (2 experiments) in ") and "(s)" not in two
+
+
+def test_attach_and_watch_take_the_run_as_run_or_as_the_word_after_them():
+    """One name for the run id: RUN or --run RUN on attach and watch, as on world, worker and run."""
+    from orchestrator.commands.services import run_of
+
+    parser = build_parser()
+    for command in (["watch"], ["attach", "--colour", "yellow"]):
+        assert run_of(parser.parse_args([*command, "r1"])) == "r1"
+        assert run_of(parser.parse_args([*command, "--run", "r1"])) == "r1"
+        assert run_of(parser.parse_args([*command, "r1", "--run", "r1"])) == "r1"
+    refused = igrl("watch", "--once", check=False)
+    assert refused.returncode == 2 and "the run's id is required: RUN, or --run RUN" in refused.stderr
+    refused = igrl("watch", "a", "--run", "b", "--once", check=False)
+    assert refused.returncode == 2 and "two run ids" in refused.stderr
