@@ -1,6 +1,8 @@
-"""The paper's experiments: Table 2, Figures 2 to 4, the alpha/beta search.  Each is a
-function of seeds and a `Scale` (the full setting, or a quick one that runs in under a
-minute) returning plain data; `orchestrator.commands.experiment` writes it out and draws
+"""The paper's experiments: Table 2, Figures 2 to 4, the alpha/beta search.  Each is a list
+of independent units (`units`) over its `Settings` (seeds, and a `Scale`: the full setting,
+or a quick one that runs in under a minute), each unit played into plain data by `play` and
+the pieces joined by `assemble`; `orchestrator.sweep` plays the units (in one process, over
+several, or one share of them) and `orchestrator.experiment_run` writes the folder and draws
 the figures.  Every learning run and every measure is played on a runtime made by
 `runtimes` (`orchestrator.runtime`): in-process by default, or over world and worker
 processes (`orchestrator.zenoh_runtime.OverZenoh`), with the same numbers.
