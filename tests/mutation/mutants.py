@@ -213,7 +213,7 @@ MUTANTS: tuple[Mutant, ...] = (
            ("tests/orchestrator/test_sweeps.py",)),
     # ------------------------------------------------------------ orchestrator: experiments, evaluation, stats, checks
     Mutant("experiments-cloned-shares-scratch-seed", "orchestrator/experiments.py",
-           "derived_seed(seed, 3, agents, cubes, start is not None)", "derived_seed(seed, 3, agents, cubes)",
+           "derived_seed(seed, phase, agents, cubes, start is not None)", "derived_seed(seed, phase, agents, cubes)",
            SKIPPED, (EXPERIMENT_VALUES,)),
     Mutant("experiments-measure-on-learning-worlds", "orchestrator/experiments.py",
            "scale.series, derived_seed(seed, 2, agents, cubes))", "scale.series, derived_seed(seed, 1))", CONSTANT,

@@ -70,6 +70,7 @@ def pytest(tree: Path, tests: Sequence[str], timeout: float) -> tuple[str, str]:
     detail = failed[0] if failed else (lines[-1] if lines else "")
     if process.returncode == 0:
         return "passed", detail
+    detail += "".join(f"\n    {line}" for line in [x for x in lines if x.startswith("E ")][:6])
     return ("failed" if process.returncode in (1, 2, 3) else "error"), detail
 
 

@@ -10,6 +10,7 @@ import time
 import msgpack
 
 from protocol import messages as m
+from protocol.session import RELIABLE
 from tests.runtime.conftest import Watcher
 
 NORTH, EAST, SOUTH, WEST = 0, 1, 2, 3
@@ -44,7 +45,7 @@ class HandAgent:
         assert isinstance(self.welcome, m.Welcome), self.welcome
         self.id, self.token = self.welcome.agent, self.welcome.token
         self.ticks = session.declare_subscriber(self.keys.tick(self.id))
-        self.out = session.declare_publisher(self.keys.action(self.id))
+        self.out = session.declare_publisher(self.keys.action(self.id), congestion_control=RELIABLE)
         self.alive = None
         if ready:
             self.ready(attached)
@@ -80,12 +81,13 @@ class HandAgent:
         return {**body, "type": "actions", "actions": None if actions is None else bytes(actions)}
 
     def send(self, message: dict | bytes, key: str | None = None) -> None:
-        """A map (packed here) or raw bytes on this agent's action key, or on `key`."""
+        """A map (packed here) or raw bytes on this agent's action key, or on `key`; never dropped
+        (zenoh's default for puts drops when its queue is full, as in a burst on a busy machine)."""
         payload = message if isinstance(message, bytes) else msgpack.packb(message)
         if key is None:
             self.out.put(payload)
         else:
-            self.session.put(key, payload)
+            self.session.put(key, payload, congestion_control=RELIABLE)
 
     def leave(self) -> None:
         self.out.put(m.encode(m.Leave(self.id, self.token)))
