@@ -210,7 +210,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("sweep-share-unchecked", "orchestrator/sweep.py",
            "if settings_json(found.settings) != settings_json(settings) or found.share != share:",
            "if settings_json(found.settings) != settings_json(settings):", SKIPPED,
-           ("tests/orchestrator/test_sweeps.py",)),
+           ("tests/orchestrator/test_sweeps.py::test_a_folder_of_another_experiment_is_refused",)),
     # ------------------------------------------------------------ orchestrator: experiments, evaluation, stats, checks
     Mutant("experiments-cloned-shares-scratch-seed", "orchestrator/experiments.py",
            "derived_seed(seed, phase, agents, cubes, start is not None)", "derived_seed(seed, phase, agents, cubes)",

@@ -179,6 +179,9 @@ def test_a_folder_of_another_experiment_is_refused(tmp_path):
     proc = igrl("experiment", "table2", "--quick", "--seeds", "2", "--shard", "1/2", "--out", tmp_path / "t",
                 check=False)
     assert proc.returncode == 2 and "holds units of another experiment or share" in proc.stderr
+    proc = igrl("experiment", "table2", "--quick", "--seeds", "1", "--shard", "2/2", "--out", tmp_path / "t",
+                check=False)  # the same experiment, another share
+    assert proc.returncode == 2 and "holds units of another experiment or share" in proc.stderr
 
 
 def test_tensorboard_scalars_of_an_experiment_are_its_results(tmp_path):

@@ -9,6 +9,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from orchestrator import experiments as ex
 from orchestrator.zenoh_runtime import OverZenoh
 
@@ -34,3 +36,18 @@ def test_a_table2_cell_over_processes_gives_the_in_process_numbers(tmp_path):
     assert remote["cells"] == local["cells"]
     learned = [c["mean"] for c in local["cells"] if c["grid"] in ("fixed-2a2c", "learned-in-group")]
     assert all(v > 0 for v in learned)
+
+
+def test_each_part_of_an_experiment_over_processes_gives_the_in_process_numbers(tmp_path):
+    """The fast twin of the two above, at a smaller scale: a group of three starting from copies of
+    learned 2a2c tables by colour, learning, then measured fixed, and random policies measured."""
+    scale = replace(ex.QUICK, curriculum_scale=50, then_ticks=1000, train_batch=2, series=4, series_ticks=200,
+                    try_ticks=500, window=500)
+    over = OverZenoh(tmp_path)
+    pair = ex.learn_2a2c(3, scale).tables
+    group = ex.learn_in_group(3, scale, 3, 2, pair, 1000, 2)
+    remote = ex.learn_in_group(3, scale, 3, 2, pair, 1000, 2, runtimes=over)
+    assert np.array_equal(group.tables.theta, remote.tables.theta) and group.curve.efficiency == remote.curve.efficiency
+    assert group.tables.meta["agents"] == remote.tables.meta["agents"]
+    for tables in (group.tables, None):
+        assert ex.measure(3, scale, 2, 2, tables) == ex.measure(3, scale, 2, 2, tables, runtimes=over)

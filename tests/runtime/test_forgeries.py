@@ -145,3 +145,31 @@ def test_a_process_of_the_run_cannot_tick_or_stop_a_worker(tmp_path):
     logs = "".join(p.read_text() for p in (tmp_path / "run.npz.run").rglob("*.log"))
     assert "refused on its tick key" in logs and " mac" in logs
     assert np.array_equal(params.load(out).theta, params.load(tmp_path / "train.npz").theta)
+
+
+def test_a_worker_refuses_replayed_altered_and_unsigned_ticks_and_stops(procs, session, endpoint):
+    """The fast twin of the test above: a standalone world and one real worker, and this test as a
+    peer that sees the worker's real ticks and puts each back verbatim, altered and signed with
+    another key, and a stop without a MAC; the worker plays on and says what it refused."""
+    import zenoh
+
+    from tests.runtime.conftest import Watcher, start_worker, start_world
+
+    start_world(procs, "forged", endpoint, "--batch", "2", "--free-run", "50")
+    watcher = Watcher(session, "forged")
+    watcher.wait_world()
+    worker = start_worker(procs, "forged", endpoint, "yellow", "y")
+    key = watcher.keys.tick(watcher.event("attached").agent)
+    ticks = session.declare_subscriber(key, allowed_origin=zenoh.Locality.REMOTE)  # the world's, not ours
+    for forged in range(20):
+        payload = ticks.recv().payload.to_bytes()
+        message = m.decode(payload, m.Ticks)
+        session.put(key, payload)
+        session.put(key, m.encode_signed(m.Ticks(message.tick, message.obs, np.ones(2).tobytes(), message.new_try),
+                                         bytes(32), 10**9 + forged))
+        session.put(key, m.encode(m.Stop("forged")))
+    assert [a["attached"] for a in watcher.control("status")["agents"]] == [True]  # no forged stop took it out
+    worker.process.terminate()
+    assert worker.process.wait(20) == 0
+    log = (procs.log_dir / "y.log").read_text()
+    assert "refused on its tick key" in log and " mac" in log and "stopped by a signal" in log
