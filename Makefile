@@ -26,7 +26,8 @@ run: $(STAMP)
 	$(BIN)/igrl evaluate --params $(RUN)/params.npz --agents 8 --cubes 4 --seed 1000
 	$(BIN)/igrl evaluate --random --agents 8 --cubes 4 --seed 1000
 
-# The whole suite on this venv's Python and backend (the compiled kernels where they were built),
+# The whole suite on this venv's Python and backend (the compiled kernels where they were built), in
+# two sets: the fast tests, which hold every rule, then the slow real-process ones (docs/testing.md);
 # then the tests that hold the rules and the learners against the reference model and against
 # each other again on the numpy twins, then the twin-against-kernel tests on every other
 # supported Python found here (each in a venv of its own); it says which it ran.
@@ -39,7 +40,10 @@ OTHER_PYTHONS ?= 3.12 3.13
 find_python = for c in python$(1) $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/$(1).*/bin/python$(1) 2>/dev/null); do \
 	  $$c -c '' 2>/dev/null && { echo $$c; break; }; done
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	@echo "== the fast tests (pytest -m 'not slow': every rule at least once)"
+	$(BIN)/python -m pytest -q -m "not slow"
+	@echo "== the slow real-process tests (pytest -m slow)"
+	$(BIN)/python -m pytest -q -m slow
 	@echo "== the rules and learners tests again, on the numpy twins (IGRL_PURE_PYTHON=1)"
 	IGRL_PURE_PYTHON=1 $(BIN)/python -m pytest -q $(TWIN_TESTS)
 	@for v in $(OTHER_PYTHONS); do \

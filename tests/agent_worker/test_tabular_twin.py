@@ -101,7 +101,7 @@ def test_olpomdp_with_short_powers_renews_and_stays_identical(beta):
         assert arrays["written"].any()
 
 
-@pytest.mark.parametrize("beta", [0.5, 0.85, 0.999])
+@pytest.mark.parametrize("beta", [0.5, 0.85, pytest.param(0.999, marks=pytest.mark.slow)])
 def test_olpomdp_with_the_learners_powers_stays_identical(beta):
     """Epochs as long as the learner makes them: renewals come from the cancellation bound alone."""
     powers = learners.Olpomdp(np.zeros((1, 1, 2)), 0, 0, 0.1, beta)._powers

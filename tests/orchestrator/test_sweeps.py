@@ -52,6 +52,8 @@ def test_two_jobs_give_the_numbers_of_one_and_say_how_far_they_are(one_process, 
     assert len(lines) == 9 and lines[-1].startswith("table2: 9/9 units, 100% of the work, 0 s left")
 
 
+@pytest.mark.slow  # held fast by test_two_jobs_give_the_numbers_of_one_and_say_how_far_they_are (every unit is
+# played by the same function of its key, tests/orchestrator/test_experiment_values.py)
 @pytest.mark.parametrize("name", ["fig4", "tune"])
 def test_curves_and_the_grid_over_two_jobs_equal_one(name, tmp_path):
     tune = ("--alphas", "0.3,1", "--betas", "0.8") if name == "tune" else ()

@@ -19,6 +19,9 @@ from protocol.session import free_loopback_endpoint
 
 pytest.importorskip("world_service._kernel", reason="the compiled kernels are not built")
 pytest.importorskip("agent_worker._tabular", reason="the compiled kernels are not built")
+# Held fast by tests/world_service/test_kernel_twin.py and tests/agent_worker/test_tabular_twin.py (each twin
+# against its kernel, bit for bit), which `make test` also runs on the twins.
+pytestmark = pytest.mark.slow
 
 IGRL = str(Path(sys.executable).with_name("igrl"))
 GROWING = ("[[experiment]]\nticks=6\ntries=60\nmap='''\n......\n.YybB.\n......\n'''\n"

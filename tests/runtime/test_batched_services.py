@@ -76,6 +76,8 @@ def test_junk_on_a_batched_world_is_rejected_and_counted(procs, session, endpoin
     watcher.control("shutdown")
 
 
+@pytest.mark.slow  # held fast by test_services (igrl attach --copy-from) and test_growth_values_over_zenoh (a
+# clone's table in every world of a batch)
 def test_igrl_attach_into_a_batched_run_plays_every_world_with_the_sources_tables(tmp_path):
     curriculum = tmp_path / "c.toml"
     curriculum.write_text("[[experiment]]\nticks=50\ntries=400\nrandom={width=8,height=8}\n")

@@ -10,11 +10,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from orchestrator import experiments as ex
 from orchestrator.zenoh_runtime import OverZenoh
 
 
+@pytest.mark.slow  # its fast twin: test_each_part_of_an_experiment_over_processes_gives_the_in_process_numbers
 def test_fig2_quick_over_processes_gives_the_in_process_points(tmp_path):
     igrl = str(Path(sys.executable).with_name("igrl"))
     for runtime in ("in-process", "zenoh"):
@@ -26,6 +28,7 @@ def test_fig2_quick_over_processes_gives_the_in_process_points(tmp_path):
     assert (tmp_path / "zenoh" / "processes" / "u0-0" / "logs" / "world.log").is_file()
 
 
+@pytest.mark.slow  # its fast twin: test_each_part_of_an_experiment_over_processes_gives_the_in_process_numbers
 def test_a_table2_cell_over_processes_gives_the_in_process_numbers(tmp_path):
     """Learning 2a2c, growing a group by cloning, measuring fixed and random policies: every
     part of a Table 2 cell over processes."""

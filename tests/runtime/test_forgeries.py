@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from agent_worker import params
 from protocol import messages as m
@@ -48,6 +49,7 @@ def forge(endpoint: str, secret: str | None, keys: Keys, stop: threading.Event, 
                 answered.append("join")
 
 
+@pytest.mark.slow  # held fast by tests/protocol/test_secret.py::test_only_a_session_with_the_secret_is_reached
 def test_without_the_secret_nothing_reaches_a_run(tmp_path):
     curriculum = tmp_path / "c.toml"
     curriculum.write_text(CURRICULUM)
@@ -112,6 +114,7 @@ def insider(endpoint: str, secret: str, keys: Keys, stop: threading.Event, sent:
             time.sleep(0.001)
 
 
+@pytest.mark.slow  # its fast twin: test_a_worker_refuses_replayed_altered_and_unsigned_ticks_and_stops
 def test_a_process_of_the_run_cannot_tick_or_stop_a_worker(tmp_path):
     """Ticks and stops carry the world's MAC for that agent, with a rising number (docs/protocol.md,
     section 6): a process that has the run's secret, sees the real ticks and replays, alters and

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from agent_worker import params
 from orchestrator.journal import Journal
@@ -109,6 +110,7 @@ def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(t
     assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
 
 
+@pytest.mark.slow  # held fast by test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed
 def test_a_worker_killed_while_the_group_grows_and_checkpoints_flush(tmp_path):
     """Checkpoints every 50 ticks (each a flush and a policy read of every agent); the kill
     comes as the third worker, the first clone, starts."""

@@ -3,11 +3,14 @@ are those of `igrl train` for the same job, but for the ticks per second; its cu
 
 from __future__ import annotations
 
+import pytest
+
 from protocol.session import free_loopback_endpoint
 from tests.orchestrator.event_files import scalars
 from tests.orchestrator.igrl_process import igrl
 
 
+@pytest.mark.slow  # held fast by tests/orchestrator/test_tracking.py (train's scalars; run reports by the same job)
 def test_run_writes_the_scalars_and_picture_of_train(tmp_path):
     job = ["--ticks", 400, "--try-ticks", 100, "--size", 6, "--agents", 4, "--cubes", 4, "--batch", 2, "--window",
            100, "--seed", 3, "--quiet"]

@@ -53,7 +53,8 @@ def assert_same(a, b) -> None:
 
 
 @pytest.mark.parametrize("learner, batch, rules", [
-    (LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1, Rules()), (LearnerSpec("qlearning"), 1, Rules()),
+    pytest.param(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1, Rules(), marks=pytest.mark.slow),
+    (LearnerSpec("qlearning"), 1, Rules()),
     (LearnerSpec("olpomdp"), 5, Rules(fusion_needs_both_agent_colours=False, fusion_reward=2.5, respawn_delay=2))])
 def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner, batch, rules):
     config = RunConfig(short_paper(), seed=SEED, batch=batch, learner=learner, window=200, rules=rules)
@@ -62,7 +63,7 @@ def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner, batch
     assert_same(inprocess, zenoh_run(config, tmp_path, "fixed"))
 
 
-@pytest.mark.parametrize("batch", [1, 4])
+@pytest.mark.parametrize("batch", [pytest.param(1, marks=pytest.mark.slow), 4])
 def test_agents_joining_mid_run_by_cloning_give_the_in_process_trajectory(tmp_path, batch):
     config = RunConfig(grown(short_paper(), 6, 4, 6), seed=SEED + 1, batch=batch, window=100)
     inprocess = train_in_process(config)
@@ -74,7 +75,7 @@ def test_agents_joining_mid_run_by_cloning_give_the_in_process_trajectory(tmp_pa
     assert {x["at_tick"] for x in lineage[2:]} == {first}
 
 
-@pytest.mark.parametrize("batch", [1, 3])
+@pytest.mark.parametrize("batch", [pytest.param(1, marks=pytest.mark.slow), 3])
 def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path, batch):
     config = RunConfig(short_paper(50), seed=SEED + 2, batch=batch, window=100)
     endpoint = free_loopback_endpoint()
@@ -166,6 +167,8 @@ def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tm
     assert finished.meta["complete"] and np.array_equal(finished.theta, oracle.theta)
 
 
+@pytest.mark.slow  # held fast by test_admission (an orchestrated world attaches at a try's start), test_world_rules
+# (a map places the agents the world has) and test_replay (the journal's hand attach)
 def test_igrl_attach_joins_an_orchestrated_run_mid_curriculum(tmp_path):
     """A worker attached by hand to `igrl run`, while maps are played: the map places the
     agents it has, the new one plays from a random cell, and the run ends with its table too."""
