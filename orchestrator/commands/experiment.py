@@ -29,6 +29,8 @@ plays seeds and cells side by side: table2 over 10 seeds took 2,293 s over 2 bus
           series of 1000 ticks, four ways: the 2a2c pairs of the curriculum (32 per seed), random
           agents, a hand-written policy, and policies learned further in each group (1,600,000
           agent-ticks per world, 8 worlds).  1 seed 243 s, 10 seeds 2,421 s.
+          --with-auto: a fifth grid, the automatic curriculum's pairs grown and learning in each
+          group with the same budget.  1 seed 611 s over 2 processes.
   fig2    Figure 2: 2 agents, 2 cubes: the paper curriculum then 140,000 ticks on 8x8, against
           learning on 8x8 from scratch for as many ticks; curves of efficiency.  10 seeds 112 s.
   fig3    Figure 3: groups (2a2c, 4a4c, 8a4c, 8a8c, 16a8c, 20a10c) learning from scratch on 10x10,
