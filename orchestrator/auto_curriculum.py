@@ -149,8 +149,8 @@ class Teacher:
         picks = self._draw(1, s.new_starts)
         self._queue = [self._walk(self._sources[int(u * len(self._sources))], j) for j, u in enumerate(picks)]
         if self._kept:
-            self._queue += [Start(self._kept[int(u * len(self._kept))].map, self._kept[int(u * len(self._kept))].depth,
-                                  "replay") for u in self._draw(2, s.old_starts)]
+            replays = [self._kept[int(u * len(self._kept))] for u in self._draw(2, s.old_starts)]
+            self._queue += [Start(st.map, st.depth, "replay") for st in replays]
 
     def _draw(self, what: int, n: int, *more: int) -> np.ndarray:
         """n uniforms in [0, 1) for this round's purpose `what`."""
@@ -160,7 +160,7 @@ class Teacher:
         """A yellow and a blue cube side by side, each with its agent behind it (one push each from
         a fusion), along a row or a column at a drawn place; the other objects on drawn free cells."""
         w, h = self.settings.width, self.settings.height
-        u = self._draw(3, 8 + len(self.agent_colours) + len(self.cube_colours), slot)
+        u = self._draw(3, 8 + len(self.agent_colours) + len(self.cube_colours), slot)  # u[:8] the pair's (4 used)
         across = u[0] < 0.5 or h < 4
         along, side = (w, h) if across else (h, w)
         a = 1 + int(u[1] * (along - 3))  # the first cube, on an inner cell with room behind both
