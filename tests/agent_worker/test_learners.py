@@ -175,3 +175,22 @@ def test_a_new_try_resets_the_trace_for_every_beta(beta):
     z = np.zeros((2, 3, 4))
     z[:, 0] = np.eye(4)[actions] - pi
     assert np.allclose(learner.trace(), z)
+
+
+def test_a_trace_decay_of_one_and_observations_past_the_table_are_refused_by_name():
+    with pytest.raises(ValueError, match=r"beta must lie in \[0, 1\)"):
+        Olpomdp(np.zeros((1, 256, 4)), [0], [0], alpha=0.3, beta=1.0)
+    policy = TabularPolicy(np.zeros((2, 256, 4)), [0, 0], [0, 1])
+    assert policy.checked(np.array([0, 255])).tolist() == [0, 255]
+    for outside in ([0, 256], [-1, 0]):
+        with pytest.raises(ValueError, match="0..255"):
+            policy.checked(np.array(outside))
+
+
+def test_a_uniform_policy_takes_tables_of_its_shape_only_and_keeps_none():
+    uniform_policy = UniformRandom(2, [0, 0], [0, 1])
+    uniform_policy.set_params(np.ones((2, 256, 4)))  # accepted, and ignored
+    assert np.array_equal(uniform_policy.get_params(), np.zeros((2, 256, 4)))
+    for shape in ((1, 256, 4), (2, 1024, 4)):
+        with pytest.raises(ValueError, match="parameters of shape"):
+            uniform_policy.set_params(np.ones(shape))

@@ -79,3 +79,16 @@ def test_copies_to_a_larger_roster_go_by_colour_and_replica():
         PolicyTables(np.zeros((1, 1, 256, 4)), [0]).for_roster([0, 1], 1)
     with pytest.raises(ValueError, match="colours are 0 .yellow. or 1 .blue., got \\[0, 5\\]"):
         PolicyTables(np.zeros((1, 2, 256, 4)), [0, 5])
+
+
+def test_a_worker_starts_from_the_files_first_agent_of_its_colour_in_every_replica(tmp_path):
+    from agent_worker.worker import starting_params
+
+    theta = np.random.default_rng(1).normal(size=(2, 3, 256, 4))
+    save(tmp_path / "p.npz", PolicyTables(theta, [0, 1, 1], {}))
+    for colour, agent in ((0, 0), (1, 1)):
+        chosen, lineage = starting_params(str(tmp_path / "p.npz"), colour)
+        assert np.array_equal(chosen, theta[:, agent])
+        assert lineage == {"parent_file": str(tmp_path / "p.npz"), "parent_agent": agent, "parent_replica": "all"}
+    chosen, lineage = starting_params(str(tmp_path / "p.npz"), 1, agent=2, replica=1)
+    assert np.array_equal(chosen, theta[1:2, 2]) and (lineage["parent_agent"], lineage["parent_replica"]) == (2, 1)

@@ -138,3 +138,9 @@ def test_evaluate_config_wants_one_policy():
         api.EvaluateConfig(params="p.npz", baseline="random")
     with pytest.raises(ValueError, match="baseline 'best': expected one of random, heuristic"):
         api.EvaluateConfig(baseline="best")
+
+
+def test_a_grid_under_three_cells_a_side_is_refused_either_way():
+    for width, height in ((2, 5), (5, 2)):
+        with pytest.raises(api.UsageError, match="at least 3x3"):
+            api.train(api.TrainConfig(ticks=10, width=width, height=height))

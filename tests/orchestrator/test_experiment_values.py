@@ -277,3 +277,10 @@ def test_an_interval_is_the_student_t_interval(table2_two_seeds):
         half = T975[df] * x.std(ddof=1) / math.sqrt(n)
         assert (interval.low, interval.high, interval.n) == (pytest.approx(x.mean() - half, rel=1e-9),
                                                              pytest.approx(x.mean() + half, rel=1e-9), n)
+
+
+def test_a_groups_learning_budget_is_shared_out_by_agent_as_documented():
+    """docs/results.md: 1,600,000 agent-ticks per world: 800,000 ticks for 2 agents, 400,000 for 4,
+    200,000 for 8, 100,000 for 16 and 80,000 for 20; whole tries, at least one."""
+    assert [ex.FULL.group_ticks(a) for a in ex.AGENTS] == [800_000, 400_000, 200_000, 100_000, 80_000]
+    assert ex.QUICK.group_ticks(8) == 2000 and ex.QUICK.group_ticks(20) == 1000  # 16,000 / 20 = 800: one try of 1000

@@ -235,3 +235,24 @@ def test_a_curve_file_that_cannot_be_written_at_the_end_costs_neither_params_nor
                                     f"device; the parameters are in {out}")
     assert json.loads(captured.out)["ticks"] == 200 and load(out).meta["complete"] is True
     assert not curve.exists()
+
+
+def test_run_curriculum_resumes_only_a_checkpoint_of_its_own_run():
+    """The training loop itself refuses another run's checkpoint, naming what differs (the command
+    line checks before it too)."""
+    import threading
+    from dataclasses import replace
+
+    from orchestrator.curriculum import random_placement
+    from orchestrator.training import Interrupted, RunConfig, train_in_process
+
+    config = RunConfig(random_placement(5, 5, 2, 2, 50, 4), seed=3, batch=2, window=50)
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(Interrupted) as interrupted:
+        train_in_process(config, stop=stop)
+    checkpoint = interrupted.value.result.tables
+    assert train_in_process(config, resume=checkpoint).complete
+    for other, differ in ((replace(config, seed=4), "seed"), (replace(config, window=100), "window")):
+        with pytest.raises(ValueError, match=f"its {differ} differ"):
+            train_in_process(other, resume=checkpoint)

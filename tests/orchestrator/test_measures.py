@@ -129,3 +129,29 @@ def test_an_experiments_n_counts_the_samples_of_its_interval():
     assert one["n"] == 32 and one["ci95"] == [8.0, 12.0]
     three = over_seeds([Interval(10.0, 8.0, 12.0, 32), Interval(11.0, 9.0, 13.0, 32), Interval(12.0, 9.0, 15.0, 32)])
     assert three["n"] == 3 and three["per_seed"] == [10.0, 11.0, 12.0]
+
+
+def test_with_one_learned_replica_the_interval_is_over_the_series():
+    from orchestrator.evaluation import Population, evaluate
+    from world_service.rules import Rules
+
+    population = Population(4, 3, 10, 2, series=3, seed=9, rules=Rules(fusion_needs_both_agent_colours=False))
+    measured = evaluate(population, pushing_or_still(1), ticks=25)  # the 'push' replica: 1000 in every series
+    assert measured.replicas == 1 and measured.efficiency.n == 3
+    assert (measured.efficiency.mean, measured.efficiency.low, measured.efficiency.high) == (1000.0, 1000.0, 1000.0)
+
+
+def test_a_series_is_one_try_from_one_random_placement():
+    """Played in chunks of 100 ticks, a series is placed once: its fusions are those of one try
+    of all its ticks."""
+    from orchestrator.evaluation import Population, evaluate
+    from world_service.rules import Rules, alternating_colours
+
+    rules = Rules(fusion_needs_both_agent_colours=False)
+    measured = evaluate(Population(5, 4, 6, 2, series=8, seed=4, rules=rules), None, ticks=250)
+    runtime = InProcessRuntime(world_seeds(4, 8), rules=rules)
+    runtime.configure(5, 4, alternating_colours(2))
+    for colour in alternating_colours(6):
+        runtime.add_agent(colour, LearnerSpec("random"))
+    fusions = runtime.run_try(250, None).sum(axis=1)
+    assert fusions.sum() > 0 and (measured.per_series * 250 / 1000).tolist() == fusions.tolist()

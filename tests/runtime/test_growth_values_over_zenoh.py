@@ -110,6 +110,8 @@ def test_policy_set_then_policy_get_returns_exactly_what_was_set(procs, session,
     assert np.array_equal(get().tables(), tables)
     for world in range(batch):
         assert get(world).shape == [1, 256, 4] and np.array_equal(get(world).tables()[0], tables[world])
+    for message in (m.PolicyGet(batch), m.PolicySet([1, 256, 4], m.policy_bytes(one), {}, batch)):
+        assert isinstance(request(message), m.Failed)  # worlds are 0..batch - 1
 
     refused = request(m.PolicySet([2, 256, 4], m.policy_bytes(rng.normal(size=(2, 256, 4))), {}))
     assert isinstance(refused, m.Failed) and np.array_equal(get().tables(), tables)

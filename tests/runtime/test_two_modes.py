@@ -18,13 +18,16 @@ from agent_worker import params
 from agent_worker.registry import LearnerSpec
 from orchestrator.curriculum import Curriculum, Experiment, load_curriculum
 from orchestrator.journal import Journal
+from orchestrator.runtime import in_process
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
 from protocol.session import free_loopback_endpoint
 from tests.runtime.conftest import run_with_an_attach
+from world_service.maps import parse_map
 from world_service.rules import Rules, alternating_colours
 
 SEED = 11
+ONE_PUSH = "......\n.YybB.\n......\n"
 
 
 def short_paper(scale: int = 25) -> Curriculum:
@@ -91,6 +94,26 @@ def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path, batch):
         runtime.close()
     assert sent > 5000 and sum(rejected.values()) > 1000
     assert_same(train_in_process(config), multiprocess)
+
+
+def test_tables_read_after_a_try_have_learned_from_its_last_tick(tmp_path):
+    """The runtime asks the world to flush before it reads a policy: the reward of a fusion on a
+    try's last tick is learned from in the tables read right after, as in-process (where the
+    next tick would have brought it)."""
+    towards = np.zeros((2, 256, 4))
+    towards[..., 0] = 30.0  # a' = 0 in the turned frame: toward the other agent, for certain
+    read = []
+    for runtime in (in_process(SEED, 2, 0, Rules()),
+                    ZenohRuntime("flushed", SEED, Rules(), tmp_path, free_loopback_endpoint(), batch=2)):
+        try:
+            runtime.configure(6, 3, [0, 1])
+            agents = [runtime.add_agent(c, LearnerSpec("olpomdp"), towards) for c in (0, 1)]
+            assert runtime.run_try(1, parse_map(ONE_PUSH)).tolist() == [[1], [1]]  # a fusion on its only tick
+            read.append([runtime.params(a) for a in agents])
+        finally:
+            runtime.close()
+    assert all(np.array_equal(a, b) for a, b in zip(*read))
+    assert not any(np.array_equal(t, towards) for t in read[1])  # the reward 5 was learned from
 
 
 def test_kill_9_of_a_worker_mid_run_is_noticed_at_once(tmp_path):

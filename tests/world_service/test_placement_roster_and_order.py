@@ -161,3 +161,12 @@ def test_cubes_waiting_to_come_back_are_not_perceived():
     # Only the far yellow cube is seen (east of both, near neither); no blue cube at all.
     assert p.cy.tolist() == [[2, 2]] and p.ny.tolist() == [[0, 0]]
     assert p.cb.tolist() == [[0, 0]] and p.nb.tolist() == [[0, 0]]
+
+
+def test_an_agent_that_left_cannot_leave_again():
+    world = world_of("......\n.YybB.\n......\n")
+    world.remove_agent(1)
+    for absent in (1, 2, -1):
+        with pytest.raises(ValueError, match=f"no agent {absent} in the world"):
+            world.remove_agent(absent)
+    assert world.agent_present.tolist() == [True, False]
