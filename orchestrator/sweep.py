@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -195,8 +196,24 @@ def _join_pool(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
+@contextmanager
+def _interruptible() -> Iterator[None]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt here (the experiment stops, its pool with it,
+    its finished units kept), also where the shell started it with SIGINT ignored (in the
+    background), as igrl train takes them; the handlers before are restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame) -> None:
+        raise KeyboardInterrupt
+
+    before = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
 
 
 def play_units(settings: Settings, todo: list[Unit], index: dict[tuple, int], where: Where,
@@ -215,9 +232,6 @@ def play_units(settings: Settings, todo: list[Unit], index: dict[tuple, int], wh
     order = sorted(todo, key=lambda u: -u.cost)
     pool = ProcessPoolExecutor(min(jobs, len(todo)), multiprocessing.get_context("spawn"),
                                initializer=_join_pool, initargs=(os.getpid(),))
-    on_term = signal.getsignal(signal.SIGTERM)
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _interrupt)  # stops the pool's processes too, as an interrupt does
     try:
         pending = {pool.submit(_play_in_pool, settings, u.key, where, index[u.key]) for u in order}
         while pending:
@@ -232,8 +246,6 @@ def play_units(settings: Settings, todo: list[Unit], index: dict[tuple, int], wh
         for process in multiprocessing.active_children():
             process.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGTERM, on_term)
 
 
 class PoolDied(RuntimeFailure):
@@ -275,9 +287,10 @@ def run_units(settings: Settings, folder: Path, where: Where, jobs: int, share: 
            + (f" (share {share} of the experiment's {len(all_units)})" if share else ""))
     tally = Tally(settings.name, todo, len(mine) - len(todo), report)
     index = {u.key: i for i, u in enumerate(all_units)}
-    for unit, piece, seconds in play_units(settings, todo, index, where, jobs):
-        found.add(unit.key, piece, seconds)
-        tally.finished(unit)
+    with _interruptible():
+        for unit, piece, seconds in play_units(settings, todo, index, where, jobs):
+            found.add(unit.key, piece, seconds)
+            tally.finished(unit)
     return found
 
 
