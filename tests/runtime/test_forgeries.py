@@ -49,23 +49,34 @@ def forge(endpoint: str, secret: str | None, keys: Keys, stop: threading.Event, 
                 answered.append("join")
 
 
-@pytest.mark.slow  # held fast by tests/protocol/test_secret.py::test_only_a_session_with_the_secret_is_reached
-def test_without_the_secret_nothing_reaches_a_run(tmp_path):
+def trained_then_running(tmp_path: Path, run_id: str) -> tuple[subprocess.Popen, str, Path]:
+    """`igrl train` of the job into train.npz, then `igrl run` of it into run.npz on a free
+    loopback port: the run, its endpoint, and its secret file once written."""
     curriculum = tmp_path / "c.toml"
     curriculum.write_text(CURRICULUM)
     subprocess.run([IGRL, "train", "--curriculum", str(curriculum), *JOB, "--out", str(tmp_path / "train.npz")],
                    check=True)
     endpoint = free_loopback_endpoint()
+    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), *JOB, "--out", str(tmp_path / "run.npz"),
+                            "--run-id", run_id, "--listen", endpoint], stderr=subprocess.PIPE, text=True)
+    secret_file = tmp_path / "run.npz.run" / "secret"
+    deadline = time.monotonic() + 60
+    while not secret_file.exists() and time.monotonic() < deadline and run.poll() is None:
+        time.sleep(0.02)
+    if not secret_file.exists():
+        run.kill()
+        raise AssertionError(f"igrl run wrote no secret: {run.communicate()[1]}")
+    return run, endpoint, secret_file
+
+
+@pytest.mark.slow  # held fast by tests/protocol/test_secret.py::test_only_a_session_with_the_secret_is_reached
+def test_without_the_secret_nothing_reaches_a_run(tmp_path):
+    run, endpoint, _ = trained_then_running(tmp_path, "sealed")
     out = tmp_path / "run.npz"
-    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), *JOB, "--out", str(out), "--run-id", "sealed",
-                            "--listen", endpoint], stderr=subprocess.PIPE, text=True)
     stop, answered = threading.Event(), []
     forgers = [threading.Thread(target=forge, args=(endpoint, secret, Keys("sealed"), stop, answered))
                for secret in (None, run_secret.new_secret())]
     try:
-        deadline = time.monotonic() + 60
-        while not (out.parent / "run.npz.run" / "secret").exists() and time.monotonic() < deadline:
-            time.sleep(0.02)
         for forger in forgers:
             forger.start()
         with open_session([ANY_LOOPBACK_PORT], [endpoint],
@@ -119,22 +130,12 @@ def test_a_process_of_the_run_cannot_tick_or_stop_a_worker(tmp_path):
     """Ticks and stops carry the world's MAC for that agent, with a rising number (docs/protocol.md,
     section 6): a process that has the run's secret, sees the real ticks and replays, alters and
     forges them, changes nothing, and the workers say they refused them."""
-    curriculum = tmp_path / "c.toml"
-    curriculum.write_text(CURRICULUM)
-    subprocess.run([IGRL, "train", "--curriculum", str(curriculum), *JOB, "--out", str(tmp_path / "train.npz")],
-                   check=True)
-    endpoint = free_loopback_endpoint()
+    run, endpoint, secret_file = trained_then_running(tmp_path, "inside")
     out = tmp_path / "run.npz"
-    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), *JOB, "--out", str(out), "--run-id", "inside",
-                            "--listen", endpoint], stderr=subprocess.PIPE, text=True)
     stop, sent = threading.Event(), []
-    secret_file = tmp_path / "run.npz.run" / "secret"
+    forger = threading.Thread(target=insider, args=(endpoint, run_secret.read_file(secret_file), Keys("inside"),
+                                                    stop, sent))
     try:
-        deadline = time.monotonic() + 60
-        while not secret_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.02)
-        forger = threading.Thread(target=insider, args=(endpoint, run_secret.read_file(secret_file), Keys("inside"),
-                                                        stop, sent))
         forger.start()
         assert run.wait(240) == 0, run.stderr.read()
     finally:
