@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from agent_worker import params
 from orchestrator.journal import Journal
@@ -20,24 +21,28 @@ IGRL = str(Path(sys.executable).with_name("igrl"))
 CURRICULUM = ("[[experiment]]\nticks=6\ntries=40\nmap='''\n......\n.YybB.\n......\n'''\n"
               "[[experiment]]\nticks=100\ntries=250\nrandom={width=8,height=8}\n"
               "[[experiment]]\nticks=100\ntries=20\nrandom={width=8,height=8}\nagents=4\ncubes=4\n")
+SHORT = CURRICULUM.replace("tries=250", "tries=40")  # 6,240 ticks: the attach still lands well before the end
 
 
 def igrl(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
     return subprocess.run([IGRL, *args], capture_output=True, text=True, timeout=timeout)
 
 
-def run_with_a_hand_attach(tmp_path: Path) -> Path:
-    """`igrl run` with one more agent attached by hand while it plays; returns its run folder."""
+def run_with_a_hand_attach(tmp_path: Path, text: str) -> Path:
+    """`igrl run` of curriculum `text` with one more agent attached by hand while it plays; returns
+    its run folder."""
     curriculum = tmp_path / "c.toml"
-    curriculum.write_text(CURRICULUM)
+    curriculum.write_text(text)
     _, attach = run_with_an_attach(["--curriculum", str(curriculum), "--seed", "5", "--batch", "2"], "replayed",
                                    tmp_path / "run.npz", ["--colour", "blue", "--copy-from", "0"])
     assert attach.returncode == 0, attach.stderr
     return tmp_path / "run.npz.run"
 
 
-def test_replay_of_a_run_an_agent_joined_by_hand_ends_with_its_parameters(tmp_path):
-    run_dir = run_with_a_hand_attach(tmp_path)
+@pytest.mark.parametrize("curriculum", [SHORT, pytest.param(CURRICULUM, marks=pytest.mark.slow)],
+                         ids=["short", "long"])
+def test_replay_of_a_run_an_agent_joined_by_hand_ends_with_its_parameters(tmp_path, curriculum):
+    run_dir = run_with_a_hand_attach(tmp_path, curriculum)
     (joined,) = [e for e in Journal(run_dir / "journal.jsonl").read() if e["event"] == "attached" and e["by"] == "hand"]
     assert joined["tables"] == f"attached/agent-{joined['agent']}.npz" and joined["lineage"]["cloned_from"] == 0
     run = params.load(tmp_path / "run.npz")

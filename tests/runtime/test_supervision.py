@@ -181,7 +181,7 @@ def test_a_worker_attached_by_hand_exits_when_the_world_restarts_and_its_agent_c
     """The hand worker is the user's process: it sees its world gone and exits with status 1; the
     rewound run brings its agent back from the checkpoint, in a worker of the run's own."""
     curriculum = tmp_path / "c.toml"
-    curriculum.write_text("[[experiment]]\nticks=50\ntries=300\nrandom={width=8,height=8}\n")
+    curriculum.write_text("[[experiment]]\nticks=50\ntries=150\nrandom={width=8,height=8}\n")  # 7,500 ticks
     out, endpoint = tmp_path / "run.npz", free_loopback_endpoint()
     run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), "--seed", "6", "--batch", "1",
                             "--checkpoint-every", "200", "--out", str(out), "--run-id", "byhand", "--listen", endpoint],

@@ -156,10 +156,12 @@ def test_igrl_run_and_igrl_train_write_the_same_parameters(tmp_path):
         f"agent-{i}.npz" for i in range(4)]
 
 
-def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tmp_path):
-    curriculum = tmp_path / "c.toml"
-    curriculum.write_text("[[experiment]]\nticks=6\ntries=400\nmap='''\n......\n.YybB.\n......\n'''\n"
-                          "[[experiment]]\nticks=50\ntries=144\nrandom={width=8,height=8}\n")
+@pytest.mark.parametrize("maps, randoms", [(100, 40), pytest.param(400, 144, marks=pytest.mark.slow)],
+                         ids=["2600-ticks", "9600-ticks"])
+def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tmp_path, maps, randoms):
+    curriculum, total = tmp_path / "c.toml", 6 * maps + 50 * randoms
+    curriculum.write_text(f"[[experiment]]\nticks=6\ntries={maps}\nmap='''\n......\n.YybB.\n......\n'''\n"
+                          f"[[experiment]]\nticks=50\ntries={randoms}\nrandom={{width=8,height=8}}\n")
     igrl = str(Path(sys.executable).with_name("igrl"))
     job = ["--curriculum", str(curriculum), "--seed", "8", "--checkpoint-every", "300", "--batch", "2"]
     out = tmp_path / "run.npz"
@@ -170,7 +172,7 @@ def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tm
         lines.append(line)
         if "attach more agents" in line:
             break
-    deadline = time.monotonic() + 60  # then for its first checkpoint: 300 of its 9,600 ticks
+    deadline = time.monotonic() + 60  # then for its first checkpoint: 300 of its ticks
     while not out.exists() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.01)
     proc.send_signal(subprocess.signal.SIGINT)
@@ -178,7 +180,7 @@ def test_ctrl_c_of_igrl_run_saves_everything_and_resume_finishes_the_same_run(tm
     assert proc.wait(60) == 130, "".join(lines) + rest
     assert "interrupted at tick" in rest and "--resume" in rest and "Traceback" not in rest
     checkpoint = params.load(out)
-    assert checkpoint.meta["complete"] is False and 0 < checkpoint.meta["ticks"] < 9600
+    assert checkpoint.meta["complete"] is False and 0 < checkpoint.meta["ticks"] < total
     workers = sorted((tmp_path / "run.npz.run" / "agents").iterdir())
     assert [p.name for p in workers] == ["agent-0.npz", "agent-1.npz"]
     resumed = subprocess.run([*command[:-2], "--listen", free_loopback_endpoint(), "--resume", str(out)],
