@@ -1,7 +1,12 @@
 """Small deliberate bugs, as data: the kind a developer makes (a check skipped, an off-by-one, an
 index by position instead of by id, a swapped pair, a wrong constant, a rejection counted under
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
-puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md)."""
+puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
+
+Two rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
+alone, repeating none of the first round's edits; each of its mutants runs the whole test files
+of its module's area (one constant per module below), not tests picked to catch it."""
 
 from __future__ import annotations
 
@@ -34,7 +39,7 @@ GROWTH, EXPERIMENT_VALUES = "tests/orchestrator/test_growth_values.py", "tests/o
 MESSAGES = "tests/protocol/test_messages.py"
 PENDING = RT + "test_batched_services.py::test_a_join_never_made_ready_gives_its_cell_back_within_two_seconds"
 
-MUTANTS: tuple[Mutant, ...] = (
+FIRST_ROUND: tuple[Mutant, ...] = (
     # ------------------------------------------------------------ world_service/service.py
     Mutant("service-any-key", "world_service/service.py",
            "if self.admission.sender_of(key) != message.agent \\\n                    or agent is None",
@@ -270,3 +275,193 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("draws-uniform-52-bits", "protocol/draws.py", "for s in (30, 27, 31, 11))", "for s in (30, 27, 31, 12))",
            CONSTANT, (MESSAGES,)),
 )
+
+
+# ---------------------------------------------------------------------------------------- the second round
+# The test files a developer changing each module would run: whole files, by area, the same for
+# every mutant of the module.
+
+OR = "tests/orchestrator/"
+AW = "tests/agent_worker/"
+WORLD_SERVICE = (WORLD_RULES, REJECTIONS, ADMISSION, RT + "test_batched_services.py", RT + "test_services.py",
+                 RT + "test_missed_deadlines.py")
+"""world_service/service.py, admission.py, control.py, command.py: the runtime tests that drive a world service."""
+LOCKSTEP = WORLD_SERVICE + (OR + "test_reproducibility.py", GROWTH)
+"""world_service/lockstep.py, the core of both runtimes: the world service's tests and the in-process ones."""
+WORKER = (RT + "test_growth_values_over_zenoh.py", RT + "test_forgeries.py", RT + "test_services.py",
+          RT + "test_missed_deadlines.py", AW + "test_params.py")
+WORKER_COMMAND = (AW + "test_params.py", RT + "test_services.py", OR + "test_cli_refusals.py",
+                  OR + "test_rough_edges.py")
+LEARNERS = (AW + "test_learners.py", AW + "test_tabular_twin.py", AW + "test_step.py")
+PARAMS = (AW + "test_params.py", GROWTH, OR + "test_measures.py", OR + "test_cli_refusals.py",
+          OR + "test_rough_edges.py")
+STEP = (AW + "test_step.py", AW + "test_learners.py", AW + "test_symmetry.py", OR + "test_reproducibility.py")
+TRAINING = (GROWTH, OR + "test_curriculum.py", OR + "test_reproducibility.py", OR + "test_interrupt_and_resume.py",
+            OR + "test_measures.py", RT + "test_two_modes.py")
+ZENOH_RUNTIME = (RT + "test_two_modes.py", RT + "test_growth_values_over_zenoh.py")
+SUPERVISION = (RT + "test_supervision.py", OR + "test_interrupt_and_resume.py")
+REPLAY = (OR + "test_replay_journal.py", RT + "test_replay.py")
+CURRICULUM = (OR + "test_curriculum.py", OR + "test_auto_curriculum.py", GROWTH, OR + "test_replay_journal.py")
+AUTO_CURRICULUM = (OR + "test_auto_curriculum.py", OR + "test_curriculum.py", RT + "test_auto_over_zenoh.py")
+STATS = (EXPERIMENT_VALUES, OR + "test_measures.py")
+EXPERIMENTS = (EXPERIMENT_VALUES, OR + "test_experiments.py", OR + "test_measures.py")
+EXPERIMENT_RUN = (OR + "test_experiments.py", OR + "test_sweeps.py", OR + "test_cli_refusals.py")
+SWEEP = (OR + "test_sweeps.py", OR + "test_experiments.py", RT + "test_experiments_over_processes.py")
+CLI = (OR + "test_cli.py", OR + "test_cli_refusals.py", OR + "test_rough_edges.py", OR + "test_json_docs.py")
+"""orchestrator/commands/*.py and job_setup.py: the command line's tests."""
+API = (OR + "test_api.py", RT + "test_api_docs.py", RT + "test_api_run.py")
+PROTOCOL = (MESSAGES, REJECTIONS, RT + "test_forgeries.py")
+SESSION = ("tests/protocol/test_secret.py", "tests/protocol/test_tls.py", RT + "test_tls_netns.py",
+           RT + "test_services.py")
+SEEDS = ("tests/protocol/test_seeds.py", MESSAGES, OR + "test_reproducibility.py")
+"""protocol/seeds.py and draws.py."""
+
+SECOND_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ world_service/service.py
+    Mutant("service2-unattached-sender-taken", "world_service/service.py",
+           "or agent is None or not agent.attached:", "or agent is None:", SKIPPED, WORLD_SERVICE),
+    Mutant("service2-stale-counted-as-field", "world_service/service.py",
+           'raise m.ProtocolError("stale", f"action of agent', 'raise m.ProtocolError("field", f"action of agent',
+           OTHER_KIND, WORLD_SERVICE),
+    Mutant("service2-action-for-a-later-tick-taken", "world_service/service.py",
+           "if message.tick != tick or not isinstance(expected, str):",
+           "if message.tick < tick or not isinstance(expected, str):", OFF_BY_ONE, WORLD_SERVICE),
+    Mutant("service2-missed-deadlines-detach-as-left", "world_service/service.py",
+           'self.remove(agent, "detached", f"missed', 'self.remove(agent, "left", f"missed', CONSTANT, WORLD_SERVICE),
+    Mutant("service2-expired-id-keeps-its-cell", "world_service/service.py",
+           "            self.core.add_agent(agent.colour)\n            self.core.remove_agent(agent.id)\n"
+           "            self.admission.forget(agent)\n",
+           "            self.core.add_agent(agent.colour)\n            self.admission.forget(agent)\n", SKIPPED,
+           WORLD_SERVICE),
+    Mutant("service2-leave-without-its-token", "world_service/service.py",
+           "if not secrets.compare_digest(message.token, agent.token):",
+           "if not isinstance(message, m.Leave) and not secrets.compare_digest(message.token, agent.token):",
+           SKIPPED, WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/admission.py
+    Mutant("admission2-ready-agent-expires", "world_service/admission.py",
+           "agent is not None and not agent.ready and now - agent.welcomed",
+           "agent is not None and now - agent.welcomed", SKIPPED, WORLD_SERVICE),
+    Mutant("admission2-pending-cap-counts-the-attached", "world_service/admission.py",
+           "if len(self.agents) - len(self.roster) >= MAX_PENDING:", "if len(self.agents) >= MAX_PENDING:", SKIPPED,
+           WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/control.py
+    Mutant("control2-try-agents-by-position", "world_service/control.py", '"agents": [a.id for a in world.attached()]',
+           '"agents": list(range(len(world.attached())))', BY_POSITION, WORLD_SERVICE),
+    Mutant("control2-try-unplaced-by-default", "world_service/control.py",
+           'place = m.bool_field(args, "place") if "place" in args else True',
+           'place = m.bool_field(args, "place") if "place" in args else False', CONSTANT, WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/lockstep.py, command.py
+    Mutant("lockstep2-reward-handed-over-as-zero", "world_service/lockstep.py", "reward = self._owed[:, agent].copy()",
+           "reward = self._owed[:, agent]", SKIPPED, LOCKSTEP),
+    Mutant("lockstep2-joiner-begins-no-try", "world_service/lockstep.py",
+           "        self._starting.add(agent)\n        return agent\n", "        return agent\n", SKIPPED, LOCKSTEP),
+    Mutant("world-command2-deadline-and-misses-swapped", "world_service/command.py",
+           "args.rules or rules_from(args), args.deadline, args.max_misses,",
+           "args.rules or rules_from(args), args.max_misses, args.deadline,", SWAPPED, WORLD_SERVICE),
+    # ------------------------------------------------------------ agent_worker/worker.py, command.py
+    Mutant("worker2-replayed-ticks-taken", "agent_worker/worker.py", "            self._signed = number\n", "", SKIPPED,
+           WORKER),
+    Mutant("worker2-policy-set-keeps-the-old-lineage", "agent_worker/worker.py",
+           "                    self.lineage = dict(request.lineage)\n", "", SKIPPED, WORKER),
+    Mutant("worker2-world-gone-exits-0", "agent_worker/worker.py", "return 1 if worker.world_gone else 0", "return 0",
+           CONSTANT, WORKER),
+    Mutant("worker-command2-checkpoint-checked-at-exit", "agent_worker/command.py",
+           '        check_output(args.checkpoint.replace("{agent}", "0"), "--checkpoint")  # made writable now, not at '
+           "exit\n", "", SKIPPED, WORKER_COMMAND),
+    # ------------------------------------------------------------ agent_worker/learners.py, params.py, step.py
+    Mutant("learner2-raw-table-fed-reduced", "agent_worker/learners.py",
+           "        if self.n_obs == N_RAW_OBSERVATIONS:  # a table over raw observations wants them raw\n"
+           '            self.observation = "raw"\n', "", SKIPPED, LEARNERS),
+    Mutant("params2-start-copied-by-position-not-colour", "agent_worker/params.py",
+           "            learned = np.flatnonzero(self.colours == c)",
+           "            learned = np.arange(len(self.colours))", BY_POSITION, PARAMS),
+    Mutant("params2-every-world-from-replica-0", "agent_worker/params.py",
+           "worlds = np.arange(replicas) % self.theta.shape[0]", "worlds = np.zeros(replicas, dtype=np.int64)",
+           BY_POSITION, PARAMS),
+    Mutant("step2-new-try-before-the-last-reward", "agent_worker/step.py",
+           "        self.finish(reward)\n        if new_try:\n            self.learner.begin_try(tick)\n",
+           "        if new_try:\n            self.learner.begin_try(tick)\n        self.finish(reward)\n",
+           SWAPPED, STEP),
+    # ------------------------------------------------------------ orchestrator/training.py (growth, resume)
+    Mutant("training2-clones-become-sources", "orchestrator/training.py",
+           "sources = {c: list(ids) for c, ids in by_colour.items()}", "sources = by_colour", SKIPPED, TRAINING),
+    Mutant("training2-grows-one-too-many", "orchestrator/training.py", "        if len(have) >= wanted:",
+           "        if len(have) > wanted:", OFF_BY_ONE, TRAINING),
+    Mutant("training2-resume-at-tick-0", "orchestrator/training.py",
+           "runtime.configure(e.width, e.height, e.cube_colours, tick=position.tick)",
+           "runtime.configure(e.width, e.height, e.cube_colours)", SKIPPED, TRAINING),
+    # ------------------------------------------------------------ orchestrator/zenoh_runtime.py, supervision.py
+    Mutant("zenoh-runtime2-fusions-world-first", "orchestrator/zenoh_runtime.py",
+           'dtype="<u4").reshape(ticks, self.batch)\n        return fusions.T.astype(np.int64)',
+           'dtype="<u4").reshape(self.batch, ticks)\n        return fusions.astype(np.int64)', SWAPPED, ZENOH_RUNTIME),
+    Mutant("zenoh-runtime2-world-not-orchestrated", "orchestrator/zenoh_runtime.py",
+           '"--log-level", "info", "--orchestrated"]', '"--log-level", "info"]', SKIPPED, ZENOH_RUNTIME),
+    Mutant("supervision2-told-it-rewinds-to-the-start", "orchestrator/supervision.py",
+           "on_restart(death, last[0])", "on_restart(death, resume)", CONSTANT, SUPERVISION),
+    # ------------------------------------------------------------ orchestrator/replay.py
+    Mutant("replay2-hand-agent-taken-before-its-tick", "orchestrator/replay.py",
+           "self._changes[0].agent == core.world.n_agents and self._changes[0].tick == core.tick:",
+           "self._changes[0].agent == core.world.n_agents:", SKIPPED, REPLAY),
+    # ------------------------------------------------------------ orchestrator/curriculum.py, auto_curriculum.py
+    Mutant("curriculum2-growth-from-no-agent-of-the-colour", "orchestrator/curriculum.py",
+           "        if has[colour] > had[colour] and had[colour] == 0:\n            raise CurriculumError(\n"
+           '                f"{where}: {has[colour]} {COLOUR_NAMES[colour]} agents where the experiment before it has '
+           'none "\n                "to copy them from")\n', "", SKIPPED, CURRICULUM),
+    Mutant("curriculum2-written-without-its-growth", "orchestrator/curriculum.py",
+           "if before is None or before.agent_colours != e.agent_colours:", "if before is None:", SKIPPED, CURRICULUM),
+    Mutant("auto2-success-over-ticks-not-worlds", "orchestrator/auto_curriculum.py", "np.mean(fusions.sum(axis=1) > 0)",
+           "np.mean(fusions.sum(axis=0) > 0)", SWAPPED, AUTO_CURRICULUM),
+    # ------------------------------------------------------------ orchestrator/stats.py, experiments.py
+    Mutant("stats2-t-searched-below-t1", "orchestrator/stats.py", "low, high = 0.0, 13.0", "low, high = 0.0, 12.0",
+           CONSTANT, STATS),
+    Mutant("experiments2-2a2c-on-fig2s-run-seed", "orchestrator/experiments.py",
+           "config = RunConfig(curriculum, derived_seed(seed, 1), scale.train_batch,",
+           "config = RunConfig(curriculum, derived_seed(seed, 4), scale.train_batch,", CONSTANT, EXPERIMENTS),
+    Mutant("experiments2-one-seed-without-its-interval", "orchestrator/experiments.py",
+           "interval = values[0] if len(values) == 1 else mean_interval([v.mean for v in values])",
+           "interval = mean_interval([v.mean for v in values])", SKIPPED, EXPERIMENTS),
+    # ------------------------------------------------------------ orchestrator/experiment_run.py, sweep.py
+    Mutant("experiment-run2-out-not-checked-first", "orchestrator/experiment_run.py",
+           '    check_output(str(folder / "results.json"), "--out")\n    if config.runtime', "    if config.runtime",
+           SKIPPED, EXPERIMENT_RUN),
+    Mutant("experiment-run2-curve-ticks-truncated", "orchestrator/experiment_run.py",
+           "if scale.then_ticks % scale.try_ticks or scale.curve_ticks % scale.try_ticks:",
+           "if scale.then_ticks % scale.try_ticks:", SKIPPED, EXPERIMENT_RUN),
+    Mutant("sweep2-share-off-by-one", "orchestrator/sweep.py", "owner[u.key] == share.index - 1]",
+           "owner[u.key] == share.index]", OFF_BY_ONE, SWEEP),
+    Mutant("sweep2-cut-line-off-by-one", "orchestrator/sweep.py", "if number == len(lines):",
+           "if number == len(lines) - 1:", OFF_BY_ONE, SWEEP),
+    # ------------------------------------------------------------ the command line: job_setup.py, commands/*.py; api.py
+    Mutant("job-setup2-then-ticks-truncated", "orchestrator/job_setup.py",
+           '        if rest:\n            raise UsageError(f"--then-ticks {job.then_ticks} is not a whole number of '
+           'tries of {try_ticks}")\n', "", SKIPPED, CLI),
+    Mutant("cli2-repeated-seeds-accepted", "orchestrator/commands/experiment.py",
+           "any(s < 0 or s >= 2**64 for s in seeds) or len(set(seeds)) != len(seeds):",
+           "any(s < 0 or s >= 2**64 for s in seeds):", SKIPPED, CLI),
+    Mutant("cli2-two-run-ids-accepted", "orchestrator/commands/services.py",
+           "    if args.run_id and args.run_option and args.run_id != args.run_option:\n"
+           '        raise UsageError(f"two run ids, {args.run_id} and --run {args.run_option}: give one")\n', "",
+           SKIPPED, CLI),
+    Mutant("api2-learned-in-counts-world-0-only", "orchestrator/api.py",
+           "world_seeds(config.seed, config.series))", "world_seeds(config.seed, 1))", CONSTANT, API),
+    # ------------------------------------------------------------ protocol: messages, session, seeds, draws
+    Mutant("messages2-non-finite-reward-taken", "protocol/messages.py",
+           "        if not np.isfinite(reward).all():\n            raise ProtocolError(\"field\", \"'reward' holds a "
+           "non-finite number\")\n", "", SKIPPED, PROTOCOL),
+    Mutant("messages2-unknown-control-op-taken", "protocol/messages.py",
+           "        if op not in CONTROL_OPS:\n            raise ProtocolError(\"field\", f\"unknown control op "
+           "{op!r}; known: {', '.join(CONTROL_OPS)}\")\n", "", SKIPPED, PROTOCOL),
+    Mutant("messages2-type-not-accepted-taken", "protocol/messages.py",
+           "if kind is None or (accepted and kind not in accepted):", "if kind is None:", SKIPPED, PROTOCOL),
+    Mutant("session2-loopback-listen-with-tls", "protocol/session.py",
+           "return [] if run_tls.current() is not None else [ANY_LOOPBACK_PORT]", "return [ANY_LOOPBACK_PORT]",
+           SKIPPED, SESSION),
+    Mutant("seeds2-bool-taken-as-a-seed", "protocol/seeds.py",
+           "if isinstance(seed, bool) or not isinstance(seed, (int, np.integer))",
+           "if not isinstance(seed, (int, np.integer))", SKIPPED, SEEDS),
+    Mutant("draws2-seed-without-golden", "protocol/draws.py", "np.asarray(seed, dtype=np.uint64)) + GOLDEN)",
+           "np.asarray(seed, dtype=np.uint64)))", CONSTANT, SEEDS),
+)
+
+ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND}
+MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND
