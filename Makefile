@@ -27,13 +27,16 @@ run: $(STAMP)
 	$(BIN)/igrl evaluate --random --agents 8 --cubes 4 --seed 1000
 
 # The whole suite on this venv's Python and backend (the compiled kernels where they were built), in
-# two sets: the fast tests, which hold every rule, then the slow real-process ones (docs/testing.md);
+# two sets: the fast tests, which hold every rule, spread over every core by pytest-xdist (whole files
+# per process, so a module's shared set-up runs once), then the slow real-process ones, one at a
+# time (each already keeps both cores busy) (docs/testing.md);
 # then the tests that hold the rules and the learners against the reference model and against
 # each other again on the numpy twins, then the twin-against-kernel tests on every other
 # supported Python found here (each in a venv of its own); it says which it ran.
 TWIN_TESTS := tests/world_service tests/agent_worker tests/orchestrator/test_reproducibility.py
-EQUALITY_TESTS := tests/world_service/test_kernel_twin.py tests/agent_worker/test_tabular_twin.py \
-	tests/world_service/test_engine_vs_reference.py
+# The twin-against-kernel tests drive both backends by name, so the twins' run leaves them out.
+KERNEL_VS_TWIN := tests/world_service/test_kernel_twin.py tests/agent_worker/test_tabular_twin.py
+EQUALITY_TESTS := $(KERNEL_VS_TWIN) tests/world_service/test_engine_vs_reference.py
 OTHER_PYTHONS ?= 3.12 3.13
 # An interpreter of version V: pythonV where it runs (not a pyenv shim without that version
 # selected), else pyenv's own copy.
@@ -41,11 +44,11 @@ find_python = for c in python$(1) $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/version
 	  $$c -c '' 2>/dev/null && { echo $$c; break; }; done
 test: $(STAMP)
 	@echo "== the fast tests (pytest -m 'not slow': every rule at least once)"
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n auto --dist loadfile -m "not slow"
 	@echo "== the slow real-process tests (pytest -m slow)"
 	$(BIN)/python -m pytest -q -m slow
 	@echo "== the rules and learners tests again, on the numpy twins (IGRL_PURE_PYTHON=1)"
-	IGRL_PURE_PYTHON=1 $(BIN)/python -m pytest -q $(TWIN_TESTS)
+	IGRL_PURE_PYTHON=1 $(BIN)/python -m pytest -q -n auto $(TWIN_TESTS) $(addprefix --ignore=,$(KERNEL_VS_TWIN))
 	@for v in $(OTHER_PYTHONS); do \
 	  py=$$($(call find_python,$$v)); \
 	  if [ -n "$$py" ]; then \
@@ -58,7 +61,7 @@ test: $(STAMP)
 equality:
 	test -x .venv-$(V)/bin/python || $(PY) -m venv .venv-$(V)
 	.venv-$(V)/bin/python -m pip install --quiet -e '.[test]'
-	.venv-$(V)/bin/python -m pytest -q -p no:cacheprovider $(EQUALITY_TESTS)
+	.venv-$(V)/bin/python -m pytest -q -n auto -p no:cacheprovider $(EQUALITY_TESTS)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_engine.py
