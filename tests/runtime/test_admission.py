@@ -6,11 +6,14 @@ an orchestrator that vanishes, and a worker killed by hand."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from protocol import messages as m
 from tests.runtime.conftest import Watcher, start_worker, start_world
 from tests.runtime.hand_agent import NORTH, HandAgent, asked, barrier, join
+from world_service.admission import READY_TIMEOUT
 
 ORCHESTRATED = ("--orchestrated", "--deadline", "30")
 
@@ -49,6 +52,32 @@ def test_ids_follow_the_joins_attach_in_their_order_and_are_never_reused(procs, 
     assert isinstance(welcome, m.Welcome) and welcome.agent == 4  # past every id handed out, left ones too
     assert attached(watcher) == {0: True, 4: False}
 
+
+
+def test_an_id_given_up_leaves_nothing_in_the_worlds(procs, session, endpoint):
+    """The slot of an id given up is used and freed: no agent of it stays on the grid, in any world."""
+    watcher = world(procs, session, endpoint, "given-up", "--width", "3", "--height", "3", "--cubes", "0",
+                    "--batch", "2")
+    never = HandAgent(session, watcher, 0, "never", batch=2, ready=False)
+    assert watcher.event("expired", agent=never.id).agent == 0
+    watcher.control("view", on=True)
+    views = session.declare_subscriber(watcher.keys.view)
+    asked(session, watcher, "try", ticks=1)()
+    assert m.decode(views.recv().payload.to_bytes(), m.View).map == "...\n...\n...\n"
+
+
+def test_a_ready_agent_waiting_for_its_turn_keeps_its_id(procs, session, endpoint):
+    """Only an agent that never got ready gives up its id: one ready and waiting for an orchestrated
+    world's next try keeps it past the ready timeout, and is attached at that try's start."""
+    watcher = world(procs, session, endpoint, "waiting", *ORCHESTRATED)
+    waiting = HandAgent(session, watcher, 0, "waiting", attached=False)
+    barrier(session, watcher)
+    time.sleep(READY_TIMEOUT + 0.5)
+    assert attached(watcher) == {0: False}
+    played = asked(session, watcher, "try", ticks=1)
+    waiting.answer(waiting.next(), NORTH)
+    played()
+    assert attached(watcher) == {0: True}
 
 def test_an_orchestrated_world_attaches_at_a_try_start_or_with_an_expected_worker(procs, session, endpoint):
     watcher = world(procs, session, endpoint, "orch", *ORCHESTRATED)

@@ -120,3 +120,14 @@ def test_answers_out_of_turn_during_a_tick_are_counted_and_never_acted_on(procs,
     assert np.frombuffer(played()["fusions"], "<u4").tolist() == [1] * batch
     expected = {"stale": 2, "field": 1 + len(malformed), "token": 1, "agent": 2, "type": 1}
     assert rejections(watcher, sum(expected.values())) == expected
+
+
+def test_a_welcomed_agent_not_yet_attached_is_not_heard(procs, session, endpoint):
+    """An agent welcomed but not attached (its liveliness token not declared yet) is no attached
+    agent: its answer and its leave, with its own token on its own key, are `agent` rejections,
+    neither a `stale` answer nor a leave taken."""
+    watcher = world(procs, session, endpoint, "pending", 1)
+    pending = HandAgent(session, watcher, 0, ready=False)
+    pending.send(pending.message(0, [EAST]))
+    pending.leave()
+    assert rejections(watcher, 2) == {"agent": 2}
