@@ -105,13 +105,19 @@ def test_an_orchestrated_world_attaches_at_a_try_start_or_with_an_expected_worke
 
 
 def test_at_most_64_welcomed_agents_wait_to_be_attached(procs, session, endpoint):
+    """64 wait besides the agents attached already (an attached one is not waiting)."""
     watcher = world(procs, session, endpoint, "queue", *ORCHESTRATED, "--width", "20", "--height", "20")
+    first = HandAgent(session, watcher, 0, "first", attached=False)
+    barrier(session, watcher)
+    played = asked(session, watcher, "try", ticks=1)
+    first.answer(first.next(), NORTH)
+    played()
     waiting = [HandAgent(session, watcher, i % 2, f"w{i}", attached=False) for i in range(64)]
     barrier(session, watcher)
     refused = join(session, watcher)
     assert isinstance(refused, m.Refused) and "try again in a moment" in refused.reason
-    assert attached(watcher) == {i: False for i in range(64)}  # ready, waiting for a try; none expired
-    assert [a.id for a in waiting] == list(range(64))
+    assert attached(watcher) == {0: True} | {i: False for i in range(1, 65)}  # ready, waiting for a try; none expired
+    assert [a.id for a in waiting] == list(range(1, 65))
 
 
 def test_the_world_of_an_orchestrator_that_vanishes_shuts_down(procs, session, endpoint):
