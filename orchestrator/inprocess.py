@@ -70,6 +70,12 @@ class InProcessRuntime:
         self.lineage[agent] = dict(lineage or {})
         return agent
 
+    def skip_agent(self, colour: int) -> int:
+        core = self._core()
+        agent = core.add_agent(colour)  # the slot is used and freed, as the world service does it
+        core.remove_agent(agent)
+        return agent
+
     def learner_of(self, agent: int) -> LearnerSpec:
         return self.learners[agent]
 

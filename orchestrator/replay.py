@@ -113,9 +113,8 @@ class ReplayRuntime(InProcessRuntime):
         core = self._core()
         while self._changes and self._changes[0].agent == core.world.n_agents and self._changes[0].tick == core.tick:
             change = self._changes.popleft()
-            if change.tables is None:  # an id given up: the slot is used and freed
-                core.add_agent(change.colour)
-                core.remove_agent(change.agent)
+            if change.tables is None:  # an id given up
+                self.skip_agent(change.colour)
             else:
                 super().add_agent(change.colour, change.learner, change.tables, {"attached_by": "hand"})
 

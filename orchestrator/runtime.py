@@ -8,6 +8,7 @@ batched runtime (`orchestrator.inprocess`) and the multi-process one over zenoh
     fusions = runtime.run_try(ticks, None, place=False)  # ...or more ticks of the current try
     theta = runtime.params(a)                            # (batch, n_obs, n_actions)
     runtime.remove_agent(a)
+    runtime.skip_agent(colour)                           # give up the next id (a resume recreating a gap)
     runtime.close()
 
 A runtime holds `batch` independent worlds with the world seeds `seeds`; agent ids are
@@ -48,6 +49,10 @@ class Runtime(Protocol):
                   lineage: dict | None = None) -> int: ...
 
     def remove_agent(self, agent: int) -> None: ...
+
+    def skip_agent(self, colour: int) -> int:
+        """Give up the next id, as a world gives up one never made ready; returns it."""
+        ...
 
     def learner_of(self, agent: int) -> LearnerSpec:
         """The learner an agent plays with (one attached by hand may have its own)."""

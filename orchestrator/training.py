@@ -197,14 +197,16 @@ def run_curriculum(
         curve = Curve.from_state(state["curve"], runtime.batch)
         e = config.curriculum.experiments[position.experiment]
         runtime.configure(e.width, e.height, e.cube_colours, tick=position.tick)
+        next_id = 0
         for i, agent_info in enumerate(state["agents"]):
+            colour = int(resume.colours[i])
+            while next_id < agent_info.get("id", next_id):  # an agent that left before the checkpoint
+                next_id = runtime.skip_agent(colour) + 1
             learner = LearnerSpec.from_dict(agent_info["learner"]) if "learner" in agent_info else config.learner
-            agent = runtime.add_agent(int(resume.colours[i]), learner, resume.theta[:, i], agent_info["lineage"])
+            agent = runtime.add_agent(colour, learner, resume.theta[:, i], agent_info["lineage"])
             if agent != agent_info.get("id", agent):
-                raise ValueError(f"resuming: agent {agent_info['id']} of the checkpoint came back as agent {agent} "
-                                 "(an agent left before the checkpoint, leaving a gap in the ids, which a resume "
-                                 "cannot reproduce)")
-            lineage[agent] = agent_info["lineage"]
+                raise ValueError(f"resuming: agent {agent_info['id']} of the checkpoint came back as agent {agent}")
+            lineage[agent], next_id = agent_info["lineage"], agent + 1
 
     def tables(complete: bool) -> PolicyTables:
         ids = sorted(runtime.agents)

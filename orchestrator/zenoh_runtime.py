@@ -139,8 +139,9 @@ class ZenohRuntime:
         state = f"exited with status {status}" if status is not None else f"did not answer within {timeout:g} s"
         raise RuntimeFailure(f"control {op!r}: the world service {state}:\n{self.world.tail()}")
 
-    def _drain_events(self, until_label: str | None = None, timeout: float = 0.0) -> int | None:
-        """Apply the world's events to the roster; with a label, wait for that worker's attach."""
+    def _drain_events(self, until_label: str | None = None, timeout: float = 0.0, kind: str = "attached") -> int | None:
+        """Apply the world's events to the roster; with a label, wait for that agent's event of
+        this kind (its attach, or its id given up)."""
         due = time.monotonic() + timeout
         while True:
             try:
@@ -159,10 +160,10 @@ class ZenohRuntime:
                                by="orchestrator" if ours else "hand", label=event.label, **more)
             if event.kind == "attached":
                 self._agents[event.agent] = event.colour
-                if until_label is not None and event.label == until_label:
-                    return event.agent
             elif event.kind != "expired":  # an id given up was never in the roster
                 self._agents.pop(event.agent, None)
+            if until_label is not None and (event.kind, event.label) == (kind, until_label):
+                return event.agent
 
     def _origin(self, event: m.Event) -> dict:
         """What a replay needs of an agent attached by hand: its learner, lineage and the tables
@@ -222,6 +223,21 @@ class ZenohRuntime:
                 raise ProcessDied(child, child.process.returncode)
             self.check_processes()
         raise RuntimeFailure(f"worker {label} did not attach within {START_TIMEOUT:g} s:\n{child.tail()}")
+
+    def skip_agent(self, colour: int) -> int:
+        """A join never made ready, whose id the world gives up after its ready timeout."""
+        label = f"{self.run}-gap-{self._launched}"
+        self._launched += 1
+        self._launched_lineage[label] = {}
+        answer = ask(self.session, self.keys.join, m.encode(m.JoinRequest(colour, "none", label, self.batch)),
+                     START_TIMEOUT, self.check_processes)
+        welcome = None if answer is None else m.decode(answer, m.Welcome, m.Refused, m.Failed)
+        if not isinstance(welcome, m.Welcome):
+            raise RuntimeFailure(f"the world did not welcome a join to give its id up: {welcome}")
+        agent = self._drain_events(label, START_TIMEOUT, kind="expired")
+        if agent is None:
+            raise RuntimeFailure(f"the world did not give up agent {welcome.agent}'s id within {START_TIMEOUT:g} s")
+        return agent
 
     def remove_agent(self, agent: int) -> None:
         child = self._workers.pop(agent, None)  # it exits now: no longer watched

@@ -16,8 +16,12 @@ import numpy as np
 import pytest
 
 from agent_worker import params
-from agent_worker.params import load
+from agent_worker.params import PolicyTables, load
 from orchestrator import cli
+from orchestrator.curriculum import load_curriculum
+from orchestrator.inprocess import InProcessRuntime
+from orchestrator.training import RunConfig, train
+from protocol.seeds import world_seeds
 from tests.orchestrator.igrl_process import IGRL, igrl
 
 # A map experiment, then growth to four agents with random placement: an interruption in
@@ -256,3 +260,31 @@ def test_run_curriculum_resumes_only_a_checkpoint_of_its_own_run():
     for other, differ in ((replace(config, seed=4), "seed"), (replace(config, window=100), "window")):
         with pytest.raises(ValueError, match=f"its {differ} differ"):
             train_in_process(other, resume=checkpoint)
+
+
+def test_a_resume_recreates_the_gap_an_agent_that_left_leaves_in_the_ids(tmp_path):
+    """Agent 1 of three (blue) leaves at a try's start, as an agent attached by hand may; a
+    checkpoint after it holds agents 0 and 2. Resumed from it, the run gives up id 1 again (the
+    slot used and freed, as the world service gives up an id) and ends with the uninterrupted
+    run's parameters and curve."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks = 20\ntries = 30\nrandom = { width = 6, height = 6 }\n"
+                          "agents = 3\ncubes = 2\n")
+    config = RunConfig(load_curriculum(curriculum), seed=3, batch=2, window=100, checkpoint=tmp_path / "c.npz",
+                       checkpoint_every=100)
+
+    class Leaving(InProcessRuntime):
+        def run_try(self, ticks, start, place=True):
+            if self.tick == 200 and 1 in self.steps:
+                self.remove_agent(1)
+            return super().run_try(ticks, start, place)
+
+    checkpoints: list[PolicyTables] = []
+    whole = train(config, lambda *a: Leaving(world_seeds(a[0], a[1], a[2]), a[3]),
+                  on_checkpoint=checkpoints.append)
+    after = next(c for c in checkpoints if c.meta["ticks"] > 200)
+    assert [a["id"] for a in after.meta["agents"]] == [0, 2]
+    resumed = train(config, resume=after)
+    assert [a["id"] for a in resumed.tables.meta["agents"]] == [0, 2]
+    assert np.array_equal(resumed.tables.theta, whole.tables.theta)
+    assert resumed.curve.efficiency == whole.curve.efficiency

@@ -219,3 +219,55 @@ def test_a_worker_attached_by_hand_exits_when_the_world_restarts_and_its_agent_c
     assert sorted((e["agent"], e["by"]) for e in back) == [(0, "orchestrator"), (1, "orchestrator"),
                                                            (2, "orchestrator")]
     assert {e["tick"] for e in back} == {journal[died]["rewound_to"]} and journal[died]["rewound_to"] > 0
+
+
+@pytest.mark.slow  # held fast by tests/orchestrator/test_interrupt_and_resume.py (the gap recreated in-process)
+def test_a_run_a_hand_agent_left_resumes_over_processes_as_in_process(tmp_path):
+    """The agent attached by hand is killed (a leave) and the group then grows: its id is a gap in
+    the roster. A death past --max-restarts leaves a checkpoint with that gap; `igrl run --resume`
+    gives the id up again over processes and ends with the parameters of `igrl train --resume`."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks=50\ntries=100\nrandom={width=8,height=8}\n"
+                          "[[experiment]]\nticks=50\ntries=60\nrandom={width=8,height=8}\nagents=4\ncubes=2\n")
+    options = ["--curriculum", str(curriculum), "--seed", "8", "--batch", "1", "--checkpoint-every", "200"]
+    out, endpoint = tmp_path / "run.npz", free_loopback_endpoint()
+    run = subprocess.Popen([IGRL, "run", *options, "--out", str(out), "--run-id", "gap", "--listen", endpoint,
+                            "--max-restarts", "0"], stderr=subprocess.PIPE, text=True)
+    attach = None
+
+    def ids() -> list[int]:
+        return [a["id"] for a in params.load(out).meta["agents"]] if out.exists() else []
+
+    try:
+        for line in run.stderr:
+            if "attach more agents" in line:
+                break
+        attach = subprocess.Popen([IGRL, "attach", "gap", "--connect", endpoint, "--secret-file",
+                                   f"{out}.run/secret", "--colour", "blue"], stderr=subprocess.DEVNULL)
+        wait_for(lambda: len(ids()) == 3, process=run)
+        attach.kill()
+        wait_for(lambda: len(ids()) == 4 and ids() != list(range(4)), process=run)
+        os.kill(children(run.pid, "agent_worker")[0], signal.SIGKILL)
+        assert run.wait(60) == 1
+    finally:
+        for process in (attach, run):
+            if process is not None and process.poll() is None:
+                for pid in children(process.pid, "_service") + children(process.pid, "agent_worker"):
+                    os.killpg(pid, signal.SIGKILL)
+                process.kill()
+                process.wait()
+        run.stderr.close()
+    gap = ids()
+    journal = Journal(tmp_path / "run.npz.run" / "journal.jsonl").read()
+    (hand,) = [e["agent"] for e in journal if e["event"] == "attached" and e["by"] == "hand"]
+    assert gap == [a for a in range(5) if a != hand]  # the hand agent left before the group grew
+    copy = tmp_path / "copy.npz"
+    copy.write_bytes(out.read_bytes())
+    resumed = subprocess.run([IGRL, "run", *options, "--out", str(out), "--run-id", "resumed", "--quiet",
+                              "--listen", free_loopback_endpoint(), "--resume", str(out)],
+                             capture_output=True, text=True, timeout=180)
+    assert resumed.returncode == 0, resumed.stderr
+    trained = subprocess.run([IGRL, "train", *options, "--out", str(copy), "--quiet", "--resume", str(copy)],
+                             capture_output=True, text=True, timeout=180)
+    assert trained.returncode == 0, trained.stderr
+    assert ids() == gap and np.array_equal(params.load(out).theta, params.load(copy).theta)
