@@ -146,6 +146,14 @@ CASES = [
      ["--alphas 'xyz'"]),
     ("experiment-out-holds-results", ("experiment", "fig2", "--quick", "--out", "done"),
      ["--out done", "results of an earlier run", "another --out"]),
+    ("experiment-out-under-a-file", ("experiment", "table2", "--quick", "--out", "file.txt/e"),
+     ["--out file.txt/e", "file.txt is a file, not a directory"]),
+    ("experiment-seeds-repeated", ("experiment", "table2", "--quick", "--seeds", "1,2,1", "--out", "e"),
+     ["--seeds '1,2,1'", "distinct seeds"]),
+    ("experiment-try-ticks-not-whole-curves", ("experiment", "fig3", "--quick", "--try-ticks", "32", "--out", "e"),
+     ["--try-ticks 32 must divide 4000 and 2000"]),  # it divides the 8x8 learning, not the curves
+    ("then-ticks-not-whole-tries", ("train", "--curriculum", "paper", "--then-ticks", "1500", "--out", "p.npz"),
+     ["--then-ticks 1500 is not a whole number of tries of 1000"]),
     # sizes
     ("evaluate-10-million-series", ("evaluate", "--random", "--series", "10000000", "--ticks", "10"),
      ["GB", "10,000,000 worlds", "lower --series", "--max-memory"]),
