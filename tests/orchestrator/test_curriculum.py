@@ -1,8 +1,10 @@
 """Curriculum files: the shipped paper curriculum, and errors that say where."""
 
+import tomllib
+
 import pytest
 
-from orchestrator.curriculum import CurriculumError, load_curriculum
+from orchestrator.curriculum import CurriculumError, load_curriculum, parse_curriculum, to_toml
 
 
 def test_the_paper_curriculum_is_table_1():
@@ -32,6 +34,8 @@ def write(tmp_path, text):
      "experiment 1 map:2:3: unknown character 'x'"),
     ("[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.Y.\n...\n'''\n[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.B.\n...\n'''\n",
      "experiment 2: its map's agents differ by colour"),
+    ("[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.Y.\n...\n'''\n[[experiment]]\nticks=3\ntries=1\n"
+     "random={width=5,height=5}\nagents=2\n", "experiment 2: 1 blue agents where the experiment before it has none"),
     ("[[experiment]]\nticks=3\ntries=1\nrandom={width=5,height=5}\nspeed=3\n", "unknown key\\(s\\) speed"),
     ("[[experiment]\nticks=3", "not valid TOML"),
 ])
@@ -57,3 +61,10 @@ def test_then_goes_on_with_random_placement_on_the_last_grid_and_roster(tmp_path
     more = load_curriculum(path).then(50, 4).experiments[-1]
     assert (more.width, more.height, more.ticks, more.tries, more.start) == (6, 9, 50, 4, None)
     assert more.agent_colours == (0, 1, 0) and more.cube_colours == (0, 1)
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-grow"])
+def test_a_shipped_curriculum_written_back_reads_as_itself(name):
+    """to_toml (how a run records its curriculum) keeps every experiment, the group's growth too."""
+    curriculum = load_curriculum(name)
+    assert parse_curriculum(tomllib.loads(to_toml(curriculum)), "again").experiments == curriculum.experiments
