@@ -16,7 +16,7 @@ import pytest
 import zenoh
 
 from protocol import tls
-from protocol.session import free_loopback_endpoint, open_session
+from protocol.session import ANY_LOOPBACK_PORT, default_listen, free_loopback_endpoint, open_session
 from tests.runtime.netns import authority, certificate, tls_options, without_certificate
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl is not installed")
@@ -79,9 +79,10 @@ def test_options_go_together_and_the_world_alone_holds_cn_world(pki, monkeypatch
         use(pki, "agent", world=True)
     with pytest.raises(tls.TlsError, match="CN=world is the world's certificate"):
         use(pki, "world")
-    assert tls.current() is None
+    assert tls.current() is None and default_listen() == [ANY_LOOPBACK_PORT]
     use(pki, "agent")
     assert tls.current() == identity(pki, "agent")
+    assert default_listen() == []  # a loopback tcp endpoint would take peers without a certificate
 
 
 def test_endpoints_are_tls_exactly_with_an_identity(pki):
