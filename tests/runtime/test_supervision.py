@@ -47,6 +47,16 @@ def wait_for(condition, timeout: float = 60.0, process=None) -> None:
         time.sleep(0.02)
 
 
+def stop(*processes: subprocess.Popen | None) -> None:
+    """Kill what is still running of these `igrl` processes, their worlds and workers first."""
+    for process in processes:
+        if process is not None and process.poll() is None:
+            for pid in children(process.pid, "_service") + children(process.pid, "agent_worker"):
+                os.killpg(pid, signal.SIGKILL)
+            process.kill()
+            process.wait()
+
+
 class Run:
     """`igrl run` as a subprocess, always stopped at the end."""
 
@@ -70,9 +80,7 @@ class Run:
             _, err = self.process.communicate(timeout=timeout)
         finally:
             if self.process.poll() is None:  # a failed test: its world and workers go too
-                for pid in children(self.process.pid, "_service") + children(self.process.pid, "agent_worker"):
-                    os.killpg(pid, signal.SIGKILL)
-                self.process.kill()
+                stop(self.process)
                 self.process.communicate()
         return self.process.returncode, err
 
@@ -199,12 +207,7 @@ def test_a_worker_attached_by_hand_exits_when_the_world_restarts_and_its_agent_c
         rest = run.stderr.read()
         assert run.wait(180) == 0, rest
     finally:
-        for process in (attach, run):
-            if process is not None and process.poll() is None:
-                for pid in children(process.pid, "_service") + children(process.pid, "agent_worker"):
-                    os.killpg(pid, signal.SIGKILL)
-                process.kill()
-                process.wait()
+        stop(attach, run)
         run.stderr.close()
     assert "the world service is gone" in attach.stderr.read()
     attach.stderr.close()
@@ -250,12 +253,7 @@ def test_a_run_a_hand_agent_left_resumes_over_processes_as_in_process(tmp_path):
         os.kill(children(run.pid, "agent_worker")[0], signal.SIGKILL)
         assert run.wait(60) == 1
     finally:
-        for process in (attach, run):
-            if process is not None and process.poll() is None:
-                for pid in children(process.pid, "_service") + children(process.pid, "agent_worker"):
-                    os.killpg(pid, signal.SIGKILL)
-                process.kill()
-                process.wait()
+        stop(attach, run)
         run.stderr.close()
     gap = ids()
     journal = Journal(tmp_path / "run.npz.run" / "journal.jsonl").read()
