@@ -3,10 +3,11 @@ index by position instead of by id, a swapped pair, a wrong constant, a rejectio
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
 puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
 
-Two rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+Three rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
 it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
 alone, repeating none of the first round's edits; each of its mutants runs the whole test files
-of its module's area (one constant per module below), not tests picked to catch it."""
+of its module's area (one constant per module below), not tests picked to catch it.  THIRD_ROUND
+was written the same way, repeating no edit of the first two."""
 
 from __future__ import annotations
 
@@ -463,5 +464,173 @@ SECOND_ROUND: tuple[Mutant, ...] = (
            "np.asarray(seed, dtype=np.uint64)))", CONSTANT, SEEDS),
 )
 
-ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND}
-MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND
+
+# ---------------------------------------------------------------------------------------- the third round
+# Written later again from the product code alone, repeating no edit of the first two rounds; each
+# mutant runs the area constant of its module (new ones below for modules no constant covered).
+
+WS = "tests/world_service/"
+ENGINE = (WS + "test_placement_roster_and_order.py", WS + "test_load_map.py", WS + "test_kernel.py",
+          WS + "test_kernel_misuse.py", WS + "test_engine_vs_reference.py", WS + "test_rules.py",
+          WS + "test_pettingzoo.py")
+"""world_service/engine.py: the engine's tests."""
+MAPS = (WS + "test_load_map.py", WS + "test_placement_roster_and_order.py", OR + "test_curriculum.py",
+        OR + "test_cli_refusals.py")
+"""world_service/maps.py: maps loaded, parsed in curricula and map files."""
+PERCEPTION = (WS + "test_perception.py", WS + "test_pettingzoo.py", OR + "test_cli.py")
+"""world_service/perception.py: perception, the PettingZoo observations, igrl perceive."""
+REGISTRY = (AW + "test_learners.py", AW + "test_step.py", OR + "test_cli_refusals.py", RT + "test_services.py")
+"""agent_worker/registry.py: learners by name, in-process and in a worker."""
+HEURISTIC = (AW + "test_heuristic.py", EXPERIMENT_VALUES)
+"""agent_worker/heuristic.py."""
+
+THIRD_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ world_service/service.py
+    Mutant("service3-late-agent-given-twice-the-deadline", "world_service/service.py",
+           "due = time.monotonic() + self.config.deadline", "due = time.monotonic() + 2 * self.config.deadline",
+           CONSTANT, WORLD_SERVICE),
+    Mutant("service3-flush-rewards-by-roster-position", "world_service/service.py",
+           "self.core.owed(agent.id)", "self.core.owed(self.attached().index(agent))", BY_POSITION, WORLD_SERVICE),
+    Mutant("service3-leave-counted-as-detached", "world_service/service.py",
+           'self.remove(agent, "left", "it asked to leave")', 'self.remove(agent, "detached", "it asked to leave")',
+           CONSTANT, WORLD_SERVICE),
+    Mutant("service3-action-for-a-reward-only-tick-counted-as-stale", "world_service/service.py",
+           'raise m.ProtocolError("field", "an action answers a perception',
+           'raise m.ProtocolError("stale", "an action answers a perception', OTHER_KIND, WORLD_SERVICE),
+    Mutant("service3-full-by-inner-cells", "world_service/service.py",
+           "free = self.engine.width * self.engine.height - self.engine.n_cubes",
+           "free = (self.engine.width - 2) * (self.engine.height - 2) - self.engine.n_cubes", CONSTANT,
+           WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/admission.py
+    Mutant("admission3-attached-before-its-worker-is-ready", "world_service/admission.py",
+           "if agent is None or not agent.ready:", "if agent is None:", SKIPPED, WORLD_SERVICE),
+    Mutant("admission3-action-key-by-roster-position", "world_service/admission.py",
+           "self._action_keys[self.keys.action(agent.id)] = agent.id",
+           "self._action_keys[self.keys.action(agent.id)] = len(self.roster) - 1", BY_POSITION, WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/control.py
+    Mutant("control3-configure-that-does-not-fit-taken", "world_service/control.py",
+           "    if not fits(width, height, agents, len(cubes)):\n"
+           '        raise _refuse(f"{agents} agents and {len(cubes)} cubes do not fit {width}x{height}")\n', "",
+           SKIPPED, WORLD_SERVICE),
+    Mutant("control3-remove-reason-ignored", "world_service/control.py", 'world.remove(agent, "detached", reason)',
+           'world.remove(agent, "detached", "removed by the orchestrator")', CONSTANT, WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/engine.py, maps.py, perception.py
+    Mutant("engine3-cell-freed-in-world-0-only", "world_service/engine.py",
+           "self._grid[np.flatnonzero(placed), self._agent_cell[placed, agent]] = EMPTY",
+           "self._grid[0, self._agent_cell[0, agent]] = EMPTY", BY_POSITION, ENGINE),
+    Mutant("engine3-far-border-inner", "world_service/engine.py",
+           "self._inner = (x >= 1) & (x < width - 1) & (y >= 1) & (y < height - 1)",
+           "self._inner = (x >= 1) & (x < width) & (y >= 1) & (y < height)", OFF_BY_ONE, ENGINE),
+    Mutant("engine3-resize-resets-the-clock", "world_service/engine.py", "        world.tick = self.tick\n", "",
+           SKIPPED, ENGINE),
+    Mutant("maps3-cube-on-the-far-border-taken", "world_service/maps.py",
+           "if x in (0, width - 1) or y in (0, height - 1):", "if x in (0, width) or y in (0, height):", OFF_BY_ONE,
+           MAPS),
+    Mutant("perception3-cy-and-cb-swapped", "world_service/perception.py",
+           'cy = property(lambda self: self._part(1), doc="dir(cy), 0..7")\n'
+           '    cb = property(lambda self: self._part(2), doc="dir(cb), 0..7")',
+           'cy = property(lambda self: self._part(2), doc="dir(cy), 0..7")\n'
+           '    cb = property(lambda self: self._part(1), doc="dir(cb), 0..7")', SWAPPED, PERCEPTION),
+    # ------------------------------------------------------------ agent_worker/worker.py
+    Mutant("worker3-policy-get-of-a-world-gives-world-0", "agent_worker/worker.py",
+           "theta = theta[world:world + 1]", "theta = theta[0:1]", BY_POSITION, WORKER),
+    Mutant("worker3-checkpoint-keeps-the-starting-lineage", "agent_worker/worker.py",
+           '"lineage": self.lineage}],', '"lineage": self.config.lineage}],', CONSTANT, WORKER),
+    Mutant("worker3-leave-sent-after-a-stop", "agent_worker/worker.py",
+           'if not self.world_gone and not self.reason.startswith("stopped by the world"):',
+           "if not self.world_gone:", SKIPPED, WORKER),
+    # ------------------------------------------------------------ agent_worker/learners.py, params.py, step.py ...
+    Mutant("learner3-alpha-zero-refused", "agent_worker/learners.py", "if not 0.0 <= alpha <= 1e6:",
+           "if not 0.0 < alpha <= 1e6:", OFF_BY_ONE, LEARNERS),
+    Mutant("learner3-non-finite-table-taken", "agent_worker/learners.py",
+           "    if not np.isfinite(theta).all():\n        raise ValueError(\"parameters hold non-finite values\")\n",
+           "", SKIPPED, LEARNERS),
+    Mutant("params3-every-agent-of-a-colour-copies-the-first", "agent_worker/params.py",
+           "source[wanted] = learned[np.arange(len(wanted)) % len(learned)]", "source[wanted] = learned[0]",
+           BY_POSITION, PARAMS),
+    Mutant("params3-directory-taken-as-output", "agent_worker/params.py",
+           "    if target.is_dir():\n"
+           '        raise OutputPathError(f"{option} {path}: is a directory; give a file name inside it")\n', "",
+           SKIPPED, PARAMS),
+    Mutant("step3-unknown-observation-taken", "agent_worker/step.py",
+           '        if learner.observation not in ("reduced", "raw"):\n'
+           '            raise ValueError(f"learner {learner.name!r} wants {learner.observation!r} observations; "\n'
+           "                             \"expected 'reduced' or 'raw'\")\n", "", SKIPPED, STEP),
+    Mutant("symmetry3-frame-turned-the-other-way", "agent_worker/symmetry.py",
+           "cy_turned, cb_turned = (cy - 2 * oa) % 8, (cb - 2 * oa) % 8",
+           "cy_turned, cb_turned = (cy + 2 * oa) % 8, (cb + 2 * oa) % 8", SWAPPED, STEP),
+    Mutant("registry3-default-alpha-and-beta-swapped", "agent_worker/registry.py",
+           "alpha: float = DEFAULT_ALPHA, beta: float = DEFAULT_BETA) -> Learner:",
+           "alpha: float = DEFAULT_BETA, beta: float = DEFAULT_ALPHA) -> Learner:", SWAPPED, REGISTRY),
+    Mutant("heuristic3-blue-near-its-cube-by-the-yellow-bit", "agent_worker/heuristic.py",
+           "chosen_action(cb, cy, bool(nb))", "chosen_action(cb, cy, bool(ny))", SWAPPED, HEURISTIC),
+    # ------------------------------------------------------------ orchestrator/training.py, zenoh_runtime.py
+    Mutant("training3-clone-lineage-lost", "orchestrator/training.py",
+           "        lineage[agent] = info\n        have.append(agent)", "        have.append(agent)", SKIPPED,
+           TRAINING),
+    Mutant("training3-checkpoint-a-try-late", "orchestrator/training.py",
+           "position.tick - last_checkpoint >= config.checkpoint_every",
+           "position.tick - last_checkpoint > config.checkpoint_every", OFF_BY_ONE, TRAINING),
+    Mutant("zenoh-runtime3-workers-not-watched", "orchestrator/zenoh_runtime.py",
+           "                self._workers[agent] = child\n", "", SKIPPED, ZENOH_RUNTIME),
+    # ------------------------------------------------------------ orchestrator/journal.py, replay.py
+    Mutant("journal3-each-line-overwrites-the-last", "orchestrator/journal.py",
+           'with open(self.path, "a", encoding="utf-8") as out:', 'with open(self.path, "w", encoding="utf-8") as out:',
+           CONSTANT, REPLAY),
+    Mutant("replay3-rewind-drops-a-change-at-its-tick", "orchestrator/replay.py",
+           'c.tick <= entry["rewound_to"]', 'c.tick < entry["rewound_to"]', OFF_BY_ONE, REPLAY),
+    Mutant("replay3-map-with-a-hand-agent-refused", "orchestrator/replay.py",
+           "self._core().begin_try(start, agents_may_differ=True)", "self._core().begin_try(start)", SKIPPED,
+           REPLAY),
+    # ------------------------------------------------------------ orchestrator/curriculum.py, auto_curriculum.py
+    Mutant("curriculum3-agents-beside-a-map-ignored", "orchestrator/curriculum.py",
+           '        if "agents" in entry or "cubes" in entry:\n'
+           "            raise CurriculumError(f\"{where}: 'agents' and 'cubes' go with 'random'; a map brings its "
+           'own")\n', "", SKIPPED, CURRICULUM),
+    Mutant("auto3-replays-kept-for-replay-again", "orchestrator/auto_curriculum.py",
+           'if v >= s.low and st.origin != "replay"]', "if v >= s.low]", SKIPPED, AUTO_CURRICULUM),
+    # ------------------------------------------------------------ orchestrator/experiments.py, stats.py
+    Mutant("experiments3-auto-pairs-share-a-run-seed-across-cubes", "orchestrator/experiments.py",
+           "derived_seed(seed, 5, cubes)", "derived_seed(seed, 5)", SKIPPED, EXPERIMENTS),
+    Mutant("experiments3-group-grown-from-the-8x8-pairs", "orchestrator/experiments.py",
+           "learned(seed, curriculum_only=True), s.group_ticks(agents)", "learned(seed), s.group_ticks(agents)",
+           CONSTANT, EXPERIMENTS),
+    Mutant("stats3-even-df-one-term-too-many", "orchestrator/stats.py", "for k in range(1, df // 2):",
+           "for k in range(1, df // 2 + 1):", OFF_BY_ONE, STATS),
+    Mutant("stats3-population-standard-deviation", "orchestrator/stats.py", "float(x.std(ddof=1))",
+           "float(x.std())", CONSTANT, STATS),
+    # ------------------------------------------------------------ orchestrator/sweep.py, experiment_run.py
+    Mutant("sweep3-cheapest-units-shared-first", "orchestrator/sweep.py",
+           "for unit in sorted(all_units, key=lambda u: -u.cost):",
+           "for unit in sorted(all_units, key=lambda u: u.cost):", SWAPPED, SWEEP),
+    Mutant("experiment-run3-with-auto-ignored", "orchestrator/experiment_run.py",
+           '        if self.with_auto and self.name not in ("table2", "fig2"):\n'
+           '            raise UsageError(f"--with-auto adds a grid to table2 and a curve to fig2, not to '
+           '{self.name}")\n', "", SKIPPED, EXPERIMENT_RUN),
+    # ------------------------------------------------------------ the command line: job_setup.py, commands/*.py
+    Mutant("job-setup3-ticks-truncated", "orchestrator/job_setup.py",
+           "        if job.ticks % try_ticks:\n"
+           '            raise UsageError(f"--ticks {job.ticks} is not a whole number of tries of {try_ticks} '
+           '(--try-ticks)")\n', "", SKIPPED, CLI),
+    Mutant("cli3-seed-range-without-its-last", "orchestrator/commands/experiment.py",
+           "list(range(int(low), int(high) + 1))", "list(range(int(low), int(high)))", OFF_BY_ONE, CLI),
+    Mutant("cli3-beta-of-1-taken", "orchestrator/commands/experiment.py",
+           "if not all(low <= v < high for v in values):", "if not all(low <= v <= high for v in values):",
+           OFF_BY_ONE, CLI),
+    Mutant("cli3-attach-params-and-copy-from-both-taken", "orchestrator/commands/services.py",
+           "        if args.params:\n"
+           '            raise UsageError("give at most one of --params and --copy-from")\n', "", SKIPPED, CLI),
+    # ------------------------------------------------------------ protocol: messages, secret, arguments
+    Mutant("messages3-action-4-taken", "protocol/messages.py", 'optional_int_field(d, "action", 0, 3))',
+           'optional_int_field(d, "action", 0, 4))', OFF_BY_ONE, PROTOCOL),
+    Mutant("messages3-last-signed-message-taken-again", "protocol/messages.py", "if number <= after:",
+           "if number < after:", OFF_BY_ONE, PROTOCOL),
+    Mutant("secret3-group-readable-secret-file-taken", "protocol/secret.py",
+           "mode & (stat.S_IRWXG | stat.S_IRWXO)", "mode & stat.S_IRWXO", SKIPPED, SESSION),
+    Mutant("arguments3-nan-taken", "protocol/arguments.py",
+           "if not math.isfinite(value) or value < low or value > high",
+           "if value < low or value > high", SKIPPED, CLI),
+)
+
+ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND}
+MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND
