@@ -280,7 +280,9 @@ FIRST_ROUND: tuple[Mutant, ...] = (
 
 # ---------------------------------------------------------------------------------------- the second round
 # The test files a developer changing each module would run: whole files, by area, the same for
-# every mutant of the module.
+# every mutant of the module.  Its first run (2026-12-18, docs/testing.md): 33 of 48 caught; each of
+# the 15 survivors changes what the code does and breaks a documented promise, none is equivalent,
+# so none was taken out.
 
 OR = "tests/orchestrator/"
 AW = "tests/agent_worker/"
