@@ -47,11 +47,13 @@ class Admission:
         self.roster: list[Agent] = []  # the attached agents, by id
         self.expected: set[str] = set()  # labels of the workers an orchestrator is starting (control expect)
         self._action_keys: dict[str, int] = {}  # their action keys, parsed once
+        self._next_id = 0  # ids are never handed out twice
+        self._gone: dict[int, int] = {}  # id -> colour: welcomed agents that went before their slot's turn
 
     @property
     def pending(self) -> bool:
-        """Some welcomed agents are not attached yet."""
-        return len(self.roster) != len(self.agents)
+        """Some welcomed agents are not attached yet, or a slot is to be given up in its turn."""
+        return len(self.roster) != len(self.agents) or bool(self._gone)
 
     def refusal(self, request: m.JoinRequest, free_cells: int, stopping: bool) -> str | None:
         """Why a join cannot be welcomed, or None."""
@@ -68,8 +70,9 @@ class Admission:
         return None
 
     def welcome(self, request: m.JoinRequest, slots: int, now: float) -> Agent:
-        """A new agent with the next id (past the engine's `slots` and every welcomed one)."""
-        agent_id = max(slots, max(self.agents, default=-1) + 1)
+        """A new agent with the next id (past the engine's `slots` and every id welcomed before)."""
+        agent_id = max(slots, self._next_id)
+        self._next_id = agent_id + 1
         agent = Agent(agent_id, request.colour, secrets.token_hex(8), request.learner, request.label, now,
                       secrets.token_bytes(32))
         self.agents[agent.id] = agent
@@ -100,6 +103,14 @@ class Admission:
     def next_expired(self, slots: int, now: float) -> Agent | None:
         agent = self._first_waiting(slots)
         return agent if agent is not None and not agent.ready and now - agent.welcomed >= READY_TIMEOUT else None
+
+    def gone_before_its_turn(self, agent: Agent) -> None:
+        """A welcomed agent behind a lower id still waiting is out: its slot is given up in its turn."""
+        self._gone[agent.id] = agent.colour
+
+    def take_gone(self, slots: int) -> int | None:
+        """The colour of the agent that went before the engine's next slot came, if one did."""
+        return self._gone.pop(slots, None)
 
     def attach(self, agent: Agent) -> None:
         agent.attached, agent.misses = True, 0

@@ -220,13 +220,21 @@ class WorldService:
             self._event("attached", agent)
 
     def _expire_pending(self) -> None:
-        """A welcomed agent that never got ready gives up its id (the slot is used and freed)."""
-        while (agent := self.admission.next_expired(self.engine.n_agents, time.monotonic())) is not None:
-            self.core.add_agent(agent.colour)
-            self.core.remove_agent(agent.id)
-            self.admission.forget(agent)
-            log.warning("agent %d never got ready; its id is given up", agent.id)
-            self._event("expired", agent, "its worker never got ready")
+        """A welcomed agent that never got ready gives up its id, and one that went before its
+        turn its slot, in id order (the slot is used and freed)."""
+        while True:
+            if (colour := self.admission.take_gone(self.engine.n_agents)) is not None:
+                self._give_up_slot(colour)
+            elif (agent := self.admission.next_expired(self.engine.n_agents, time.monotonic())) is not None:
+                self._give_up_slot(agent.colour)
+                self.admission.forget(agent)
+                log.warning("agent %d never got ready; its id is given up", agent.id)
+                self._event("expired", agent, "its worker never got ready")
+            else:
+                return
+
+    def _give_up_slot(self, colour: int) -> None:
+        self.core.remove_agent(self.core.add_agent(colour))
 
     def remove(self, agent: Agent, kind: str, reason: str) -> None:
         """The agent is out: its cell is freed now, or at the next tick boundary while a tick is played."""
@@ -246,8 +254,9 @@ class WorldService:
                 agent.publisher.put(agent.sign(m.Stop(reason)))
             agent.publisher.undeclare()
         elif agent.id == self.engine.n_agents:  # welcomed, never attached: give up the slot
-            self.core.add_agent(agent.colour)
-            self.core.remove_agent(agent.id)
+            self._give_up_slot(agent.colour)
+        else:  # behind a lower id still waiting
+            self.admission.gone_before_its_turn(agent)
         log.info("agent %d %s: %s", agent.id, kind, reason)
         self._event(kind, agent, reason)
 

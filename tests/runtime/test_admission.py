@@ -66,6 +66,21 @@ def test_an_id_given_up_leaves_nothing_in_the_worlds(procs, session, endpoint):
     assert m.decode(views.recv().payload.to_bytes(), m.View).map == "...\n...\n...\n"
 
 
+
+def test_an_id_whose_worker_went_before_its_turn_is_not_handed_out_again(procs, session, endpoint):
+    """Agent 1 is ready behind agent 0 (never made ready) and its worker goes: id 1 is not given
+    to the next join, and once agent 0's id is given up, agent 1's slot is too, in its turn, and
+    the next agent attaches behind them."""
+    watcher = world(procs, session, endpoint, "gone-early")
+    HandAgent(session, watcher, 0, "never", ready=False)
+    early = HandAgent(session, watcher, 1, "early", attached=False)
+    barrier(session, watcher)
+    early.gone()
+    assert watcher.event("left", agent=1).reason == "its worker is gone"
+    late = HandAgent(session, watcher, 0, "late")  # waits for the attach, after id 0 expired
+    assert late.id == 2
+    assert attached(watcher) == {2: True}
+
 def test_a_ready_agent_waiting_for_its_turn_keeps_its_id(procs, session, endpoint):
     """Only an agent that never got ready gives up its id: one ready and waiting for an orchestrated
     world's next try keeps it past the ready timeout, and is attached at that try's start."""
