@@ -97,7 +97,7 @@ FIRST_ROUND: tuple[Mutant, ...] = (
            "if free_cells < len(self.agents)", OFF_BY_ONE,
            (PENDING,)),
     Mutant("admission-ids-reused", "world_service/admission.py",
-           "agent_id = max(slots, max(self.agents, default=-1) + 1)", "agent_id = max(self.agents, default=-1) + 1",
+           "agent_id = max(slots, self._next_id)", "agent_id = max(self.agents, default=-1) + 1",
            SKIPPED, (ADMISSION,)),
     Mutant("admission-expected-unchecked", "world_service/admission.py",
            "        if only_expected and not any(a.label in self.expected for a in self.agents.values() if not "
@@ -332,10 +332,8 @@ SECOND_ROUND: tuple[Mutant, ...] = (
     Mutant("service2-missed-deadlines-detach-as-left", "world_service/service.py",
            'self.remove(agent, "detached", f"missed', 'self.remove(agent, "left", f"missed', CONSTANT, WORLD_SERVICE),
     Mutant("service2-expired-id-keeps-its-cell", "world_service/service.py",
-           "            self.core.add_agent(agent.colour)\n            self.core.remove_agent(agent.id)\n"
-           "            self.admission.forget(agent)\n",
-           "            self.core.add_agent(agent.colour)\n            self.admission.forget(agent)\n", SKIPPED,
-           WORLD_SERVICE),
+           "        self.core.remove_agent(self.core.add_agent(colour))\n", "        self.core.add_agent(colour)\n",
+           SKIPPED, WORLD_SERVICE),
     Mutant("service2-leave-without-its-token", "world_service/service.py",
            "if not secrets.compare_digest(message.token, agent.token):",
            "if not isinstance(message, m.Leave) and not secrets.compare_digest(message.token, agent.token):",
