@@ -6,6 +6,8 @@ reward-only ticks and flush, remove and shutdown."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -75,6 +77,15 @@ def test_rewards_and_actions_go_by_agent_id_when_a_leave_left_a_gap(procs, sessi
     fusions = fusions_of(played())
     assert fusions[0] == 1 and rewards[yellow.id] == rewards[2] == [0.0] + [5.0 * f for f in fusions[:2]]
     assert new_tries[yellow.id] == new_tries[2] == [True, False, False]
+    played = asked(session, watcher, "try", ticks=1, map=ONE_PUSH)  # they fuse in its one tick
+    for agent, action in ((yellow, EAST), (blue, WEST)):
+        agent.answer(agent.next(), action)
+    assert fusions_of(played()) == [1]
+    flushed = asked(session, watcher, "flush")  # each agent's reward-only tick carries its own reward
+    ends = yellow.next(), blue.next()
+    for agent, tick in zip((yellow, blue), ends):
+        agent.answer(tick, None)
+    assert flushed()["acked"] == 2 and [(t.obs, t.reward) for t in ends] == [(None, 5.0)] * 2
 
 
 def test_a_late_agent_does_not_act_and_its_late_answer_is_stale(procs, session, endpoint):
@@ -130,6 +141,22 @@ def test_an_agent_leaving_during_a_tick_is_not_waited_for_and_its_cell_is_freed(
     assert "B" in maps[0].map and "B" not in maps[1].map  # freed at the next tick boundary
     blue.answer(first, WEST)  # out now: no such attached agent
     assert rejections(watcher, 1) == {"agent": 1}
+
+
+def test_the_deadline_is_the_one_given(procs, session, endpoint):
+    """With --deadline 1, blue's answer 1.5 s after its tick is late: not acted on (no fusion), a
+    miss, and rejected as stale; with a deadline twice as long it would have been in time."""
+    watcher = world(procs, session, endpoint, "deadline", "--deadline", "1")
+    yellow, blue = HandAgent(session, watcher, 0), HandAgent(session, watcher, 1)
+    watcher.control("configure", width=6, height=3, cubes=[0, 1])
+    played = asked(session, watcher, "try", ticks=1, map=ONE_PUSH)
+    tick = blue.next()
+    yellow.answer(yellow.next(), EAST)
+    time.sleep(1.5)
+    blue.answer(tick, WEST)  # the push that would fuse, had it been in time
+    result = played()
+    assert fusions_of(result) == [0] and result["missed"] == 1
+    assert rejections(watcher, 1) == {"stale": 1}
 
 
 def test_tick_numbers_new_tries_reward_only_ticks_and_flush(procs, session, endpoint):
