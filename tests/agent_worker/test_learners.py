@@ -194,3 +194,16 @@ def test_a_uniform_policy_takes_tables_of_its_shape_only_and_keeps_none():
     for shape in ((1, 256, 4), (2, 1024, 4)):
         with pytest.raises(ValueError, match="parameters of shape"):
             uniform_policy.set_params(np.ones(shape))
+
+
+def test_alpha_zero_is_a_learner_that_keeps_its_table():
+    """alpha lies in [0, 1e6]: 0 is taken (a learner that acts and traces but never moves its table)."""
+    theta = np.random.default_rng(2).normal(size=(2, 4, 4))
+    learner = Olpomdp(theta, seeds=[1, 2], agent_ids=[0, 0], alpha=0.0, beta=0.5)
+    learner.begin_try(0)
+    for tick in range(20):
+        learner.act(np.array([tick % 4, 3]), tick)
+        learner.observe(np.array([5.0, 5.0]))
+    assert np.array_equal(learner.get_params(), theta)
+    with pytest.raises(ValueError, match=r"alpha must lie in \[0, 1e6\]"):
+        Olpomdp(theta, seeds=[1, 2], agent_ids=[0, 0], alpha=-1e-9, beta=0.5)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from world_service.engine import EMPTY, CubeWorld
-from world_service.maps import parse_map
+from world_service.maps import MapError, parse_map
 
 MAP = parse_map(".....\n.YybB\n.....\n")
 
@@ -33,3 +33,10 @@ def test_map_agents_beyond_the_world_are_left_out():
     world.load_map(MAP, agents_may_differ=True)
     assert world.snapshot().agents == MAP.agents[:1]
     assert (world.grid[0] == EMPTY).sum() == 5 * 3 - 3
+
+
+@pytest.mark.parametrize("text, where", [("y...\n....\n....\n", "1:1"), ("....\n...b\n....\n", "2:4"),
+                                         ("....\n....\n..y.\n", "3:3")])
+def test_a_cube_on_any_border_cell_is_refused(text, where):
+    with pytest.raises(MapError, match=f"m:{where}: cube .* on a border cell"):
+        parse_map(text, "m")

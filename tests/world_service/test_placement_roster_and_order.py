@@ -170,3 +170,20 @@ def test_an_agent_that_left_cannot_leave_again():
         with pytest.raises(ValueError, match=f"no agent {absent} in the world"):
             world.remove_agent(absent)
     assert world.agent_present.tolist() == [True, False]
+
+
+def test_a_leaving_agent_frees_its_cell_in_every_world():
+    world = CubeWorld(6, 6, world_seeds(4, 3), [0, 1, 0], [0, 1])
+    world.place_randomly()
+    world.remove_agent(1)
+    for b in range(3):
+        assert not (world.grid[b] == 1).any() and len(world.snapshot(b).agents) == 2
+    assert (world.agent_cell[:, 1] == NOT_ON_GRID).all()
+
+
+def test_a_world_resized_keeps_its_clock():
+    """The draws are keyed by tick: a curriculum's next grid goes on from the tick it came to."""
+    world = world_of("......\n.YybB.\n......\n")
+    step_names(world, "N S")
+    step_names(world, "N S")
+    assert world.resized(8, 8, [0, 1]).tick == world.tick == 2
