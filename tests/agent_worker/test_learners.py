@@ -207,3 +207,15 @@ def test_alpha_zero_is_a_learner_that_keeps_its_table():
     assert np.array_equal(learner.get_params(), theta)
     with pytest.raises(ValueError, match=r"alpha must lie in \[0, 1e6\]"):
         Olpomdp(theta, seeds=[1, 2], agent_ids=[0, 0], alpha=-1e-9, beta=0.5)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_tables_with_non_finite_values_are_refused(bad):
+    theta = np.zeros((1, 4, 4))
+    theta[0, 2, 1] = bad
+    for make in (lambda t: Olpomdp(t, [1], [0], 0.1, 0.5), lambda t: TabularPolicy(t, [1], [0])):
+        with pytest.raises(ValueError, match="non-finite"):
+            make(theta)
+    learner = Olpomdp(np.zeros((1, 4, 4)), [1], [0], 0.1, 0.5)
+    with pytest.raises(ValueError, match="non-finite"):
+        learner.set_params(theta)

@@ -77,3 +77,10 @@ def test_a_table_over_raw_observations_is_handed_the_raw_observation():
     step = AgentStep(make_learner(LearnerSpec("frozen"), 1, [1], 0, theta))
     assert step.learner.observation == "raw"
     assert [int(step(np.array([raw]), np.zeros(1), tick == 0, tick)[0]) for tick in range(20)] == [3] * 20
+
+
+def test_a_learner_that_wants_observations_of_another_kind_is_refused():
+    learner = make_learner(LearnerSpec("olpomdp"), 1, [1], 0)
+    learner.observation = "pixels"
+    with pytest.raises(ValueError, match="wants 'pixels' observations; expected 'reduced' or 'raw'"):
+        AgentStep(learner)
