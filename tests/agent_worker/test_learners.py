@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from agent_worker.learners import Olpomdp, TabularPolicy, UniformRandom
+from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA, Olpomdp, TabularPolicy, UniformRandom
+from agent_worker.registry import LearnerSpec, make_learner
 from protocol.draws import Stream, key, uniform
 
 
@@ -219,3 +220,11 @@ def test_tables_with_non_finite_values_are_refused(bad):
     learner = Olpomdp(np.zeros((1, 4, 4)), [1], [0], 0.1, 0.5)
     with pytest.raises(ValueError, match="non-finite"):
         learner.set_params(theta)
+
+
+def test_olpomdp_by_name_takes_the_tuned_step_size_and_trace_decay():
+    """docs/results.md: alpha 0.15 and beta 0.85 unless a learner's configuration says otherwise."""
+    default = make_learner(LearnerSpec("olpomdp"), 1, [1], 0)
+    assert (default.alpha, default.beta) == (DEFAULT_ALPHA, DEFAULT_BETA) == (0.15, 0.85)
+    chosen = make_learner(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.5}), 1, [1], 0)
+    assert (chosen.alpha, chosen.beta) == (0.3, 0.5)
