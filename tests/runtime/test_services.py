@@ -18,6 +18,7 @@ from agent_worker.params import PolicyTables
 from protocol import messages as m
 from protocol.provenance import provenance, version
 from tests.runtime.conftest import Watcher, start_worker, start_world
+from tests.runtime.hand_agent import rejections
 
 ONE_PUSH = "......\n.YybB.\n......\n"
 
@@ -45,8 +46,11 @@ def test_join_play_leave(procs, session, endpoint, tmp_path):
     assert exits(blue) == 0
     assert watcher.event("left").agent == 1
     assert watcher.control("try", ticks=20)["ticks"] == 20  # the world goes on with one agent
-    watcher.control("shutdown")
+    before = watcher.control("status")["rejections"]  # blue's leave may come after its token went: `agent`
+    watcher.control("remove", agent=0)  # stopped by the world: it saves and exits, and sends no leave after
     assert exits(yellow) == 0
+    assert rejections(watcher, sum(before.values()) + 1, timeout=2.0) == before
+    watcher.control("shutdown")
     for agent, colour in ((0, 0), (1, 1)):
         saved = params.load(tmp_path / f"a{agent}.npz")
         assert saved.colours.tolist() == [colour] and saved.meta["agent"] == agent and saved.meta["ticks_acted"] > 0
