@@ -288,3 +288,14 @@ def test_a_resume_recreates_the_gap_an_agent_that_left_leaves_in_the_ids(tmp_pat
     assert [a["id"] for a in resumed.tables.meta["agents"]] == [0, 2]
     assert np.array_equal(resumed.tables.theta, whole.tables.theta)
     assert resumed.curve.efficiency == whole.curve.efficiency
+
+
+def test_a_checkpoint_is_taken_at_the_end_of_the_try_that_reaches_every_checkpoint_every_ticks(tmp_path):
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks = 20\ntries = 23\nrandom = { width = 6, height = 6 }\n"
+                          "agents = 2\ncubes = 2\n[[experiment]]\nticks = 30\ntries = 4\n"
+                          "random = { width = 6, height = 6 }\n")
+    taken: list[int] = []
+    train(RunConfig(load_curriculum(curriculum), seed=3, batch=2, checkpoint=tmp_path / "c.npz", checkpoint_every=100),
+          on_checkpoint=lambda tables: taken.append(tables.meta["ticks"]))
+    assert taken == [100, 200, 300, 400, 520]  # 460 + 30 = 490 < 400 + 100 <= 520
