@@ -78,13 +78,14 @@ class Change:
 
 
 def hand_changes(run_dir: Path) -> list[Change]:
-    """The changes of the final trajectory, in the order the world made them: those made after
-    a checkpoint and lost to a process's death (the run rewound past them) left out."""
+    """The changes of the final trajectory, in the order the world made them: those lost to a
+    process's death left out, made at or after the tick the run rewound to (its checkpoint is
+    taken at a try's end, before the next try's start takes anyone in)."""
     changes: list[Change] = []
     for entry in Journal(run_dir / "journal.jsonl").read():
         kind = entry["event"]
         if kind == "died":
-            changes = [c for c in changes if c.tick <= entry["rewound_to"]]
+            changes = [c for c in changes if c.tick < entry["rewound_to"]]
         elif kind == "expired":
             changes.append(Change(entry["agent"], entry["colour"], entry["tick"]))
         elif kind == "attached" and entry.get("by") == "hand" and not any(c.agent == entry["agent"] for c in changes):

@@ -578,7 +578,7 @@ THIRD_ROUND: tuple[Mutant, ...] = (
            'with open(self.path, "a", encoding="utf-8") as out:', 'with open(self.path, "w", encoding="utf-8") as out:',
            CONSTANT, REPLAY),
     Mutant("replay3-rewind-drops-a-change-at-its-tick", "orchestrator/replay.py",
-           'c.tick <= entry["rewound_to"]', 'c.tick < entry["rewound_to"]', OFF_BY_ONE, REPLAY),
+           'c.tick < entry["rewound_to"]', 'c.tick <= entry["rewound_to"]', OFF_BY_ONE, REPLAY),
     Mutant("replay3-map-with-a-hand-agent-refused", "orchestrator/replay.py",
            "self._core().begin_try(start, agents_may_differ=True)", "self._core().begin_try(start)", SKIPPED,
            REPLAY),

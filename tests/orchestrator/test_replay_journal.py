@@ -30,7 +30,8 @@ def test_changes_in_order_and_those_lost_to_a_rewind_left_out(tmp_path):
     journal.write("attached", agent=0, colour=0, tick=0, by="orchestrator", label="r-0", lineage={})
     attached(journal, tmp_path, 1, 100)
     journal.write("expired", agent=2, colour=0, tick=150, by="hand", label="never")
-    attached(journal, tmp_path, 3, 300)
+    attached(journal, tmp_path, 3, 200)  # at the try start after the checkpoint the run rewinds to: lost
+    attached(journal, tmp_path, 4, 300)
     journal.write("died", process="world", how="was killed by signal 9", rewound_to=200)
     journal.write("start", run="r", seed=1, batch=2)
     attached(journal, tmp_path, 3, 250)  # after the rewind, another agent took id 3
