@@ -36,6 +36,8 @@ def write(tmp_path, text):
      "experiment 2: its map's agents differ by colour"),
     ("[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.Y.\n...\n'''\n[[experiment]]\nticks=3\ntries=1\n"
      "random={width=5,height=5}\nagents=2\n", "experiment 2: 1 blue agents where the experiment before it has none"),
+    ("[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.Y.\n...\n'''\nagents=4\n",
+     "experiment 1: 'agents' and 'cubes' go with 'random'; a map brings its own"),
     ("[[experiment]]\nticks=3\ntries=1\nrandom={width=5,height=5}\nspeed=3\n", "unknown key\\(s\\) speed"),
     ("[[experiment]\nticks=3", "not valid TOML"),
 ])

@@ -104,14 +104,15 @@ class Recording:
         return Recorded(runtime, self.played[-1])
 
 
-def run_quick(name: str, seeds: str, out: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[dict, list[Played]]:
-    """`igrl experiment NAME --quick --seeds SEEDS --json --jobs 1`, in this process, and every runtime it made."""
+def run_quick(name: str, seeds: str, out: Path, monkeypatch: pytest.MonkeyPatch, *more: str
+              ) -> tuple[dict, list[Played]]:
+    """`igrl experiment NAME --quick --seeds SEEDS --json --jobs 1 MORE`, in this process, and every runtime it made."""
     recording = Recording()
     monkeypatch.setattr(sweep, "in_process", recording)
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         status = main(["experiment", name, "--quick", "--seeds", seeds, "--json", "--quiet", "--jobs", "1",
-                       "--out", str(out)])
+                       "--out", str(out), *more])
     assert status == 0
     result = json.loads(printed.getvalue())
     assert json.loads((out / "results.json").read_text())["cells" if name == "table2" else "points"] == \
@@ -151,6 +152,17 @@ def test_every_phase_of_table2_plays_run_seeds_derived_from_the_experiments_seed
     phases = {(p.seed, p.measures) for p in played}
     assert len({seed for seed, _ in phases}) == len(phases) == 2 * (1 + 2 * len(cells))
     assert all(p.seed not in (1, 2) for p in played)  # never the experiment's seed itself
+
+
+def test_the_automatic_grid_learns_each_number_of_cubes_on_a_run_seed_of_its_own(tmp_path, monkeypatch):
+    """--with-auto: the pairs of the automatic curriculum for c cubes learn on key(S, DERIVED, 5, c),
+    a run seed for each number of cubes; no two learning phases share one but the documented pair."""
+    _, played = run_quick("table2", "1", tmp_path / "t", monkeypatch, "--with-auto")
+    cubes = sorted({c for _, c in ex.QUICK.cells})
+    pairs = {key(1, DERIVED, 5, c) for c in cubes}
+    assert sorted(p.seed for p in played if p.seed in pairs) == sorted(pairs)
+    learning = [p.seed for p in played if not p.measures]
+    assert len(set(learning)) == len(learning) - 1  # the 2a2c learning and the curriculum alone: key(S, DERIVED, 1)
 
 
 def test_table2_measures_on_worlds_of_their_own(table2_two_seeds):
