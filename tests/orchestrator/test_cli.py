@@ -106,3 +106,9 @@ def test_output_cut_short_by_its_reader_ends_quietly(tmp_path):
     command = f"{Path(sys.executable).with_name('igrl')} perceive {crowded} --json | head -c 100"
     done = subprocess.run(command, shell=True, capture_output=True, text=True, timeout=120)
     assert len(done.stdout) == 100 and done.stderr == "", done.stderr
+
+
+def test_seeds_are_lists_and_ranges_with_both_ends():
+    from orchestrator.commands.experiment import seeds_of
+
+    assert seeds_of("1-3,7") == [1, 2, 3, 7] and seeds_of("5") == [5] and seeds_of("0-0") == [0]

@@ -97,6 +97,14 @@ def test_every_unit_falls_in_exactly_one_share_and_shares_weigh_alike():
         assert shares == [share_of(units, Share(k, count)) for k in range(1, count + 1)]  # the same on every host
 
 
+
+def test_shares_are_dealt_costliest_first_each_to_the_least_loaded():
+    """The documented split: costliest first, each unit to the share with the least work so far
+    (ties to the lowest share), every share listing its units in the experiment's order."""
+    units = [ex.Unit((i,), cost, f"u{i}") for i, cost in enumerate([3, 5, 3, 4, 3])]
+    # 5 to share 1; 4 to 2; the three 3s, in order, to 2 (4 < 5), 1 (5 < 7) and 2 (7 < 8)
+    assert [[u.key for u in share_of(units, Share(k, 2))] for k in (1, 2)] == [[(1,), (2,)], [(0,), (3,), (4,)]]
+
 def stopped(folder: Path, jobs: str, units: int, stop) -> tuple[int, str, list[int]]:
     """table2 --quick over SEEDS with `jobs`, and `stop(process, its children)` once `units`
     units are done: its status, its standard error and the children it had."""
