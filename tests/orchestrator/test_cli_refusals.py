@@ -150,6 +150,8 @@ CASES = [
      ["--out file.txt/e", "file.txt is a file, not a directory"]),
     ("experiment-with-auto-elsewhere", ("experiment", "fig3", "--quick", "--with-auto", "--out", "e"),
      ["--with-auto adds a grid to table2 and a curve to fig2, not to fig3"]),
+    ("experiment-beta-of-one", ("experiment", "tune", "--quick", "--betas", "0.5,1", "--out", "e"),
+     ["--betas '0.5,1'", "every value must lie in [0, 1)"]),
     ("experiment-seeds-repeated", ("experiment", "table2", "--quick", "--seeds", "1,2,1", "--out", "e"),
      ["--seeds '1,2,1'", "distinct seeds"]),
     ("experiment-try-ticks-not-whole-curves", ("experiment", "fig3", "--quick", "--try-ticks", "32", "--out", "e"),
