@@ -42,9 +42,12 @@ OTHER_PYTHONS ?= 3.12 3.13
 # selected), else pyenv's own copy.
 find_python = for c in python$(1) $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/$(1).*/bin/python$(1) 2>/dev/null); do \
 	  $$c -c '' 2>/dev/null && { echo $$c; break; }; done
+# Two test processes a core for the fast set: its real-process tests wait on their processes and
+# deadlines as much as they compute (on 2 cores: 183 s with 4, 227 s with 2, 426 s with 1).
+TEST_PROCESSES ?= $(shell echo $$(( 2 * $$(nproc 2>/dev/null || echo 1) )))
 test: $(STAMP)
 	@echo "== the fast tests (pytest -m 'not slow': every rule at least once)"
-	$(BIN)/python -m pytest -q -n auto --dist loadfile -m "not slow"
+	$(BIN)/python -m pytest -q -n $(TEST_PROCESSES) --dist loadfile -m "not slow"
 	@echo "== the slow real-process tests (pytest -m slow)"
 	$(BIN)/python -m pytest -q -m slow
 	@echo "== the rules and learners tests again, on the numpy twins (IGRL_PURE_PYTHON=1)"
