@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 from pathlib import Path
@@ -79,16 +80,36 @@ def config_from(args: argparse.Namespace) -> WorkerConfig:
                         tuple(args.listen or default_listen()), args.join_timeout)
 
 
+class _Refusing(argparse.ArgumentParser):
+    """A parser whose errors raise ValueError instead of ending the process."""
+
+    def error(self, message: str):
+        raise ValueError(message)
+
+
+def rejoin_config(argv: list[str]) -> WorkerConfig:
+    """The configuration a Rejoin's arguments say (docs/protocol.md, section 6, "Rejoin")."""
+    parser = _Refusing(prog="rejoin", add_help=False)
+    add_arguments(parser)
+    return config_from(parser.parse_args(argv))
+
+
 def run(args: argparse.Namespace) -> int:
     run_secret.use_file(args.secret_file)
     tls.use_files(args)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s: %(message)s")
-    return run_worker(config_from(args))
+    config = config_from(args)
+    if getattr(args, "stand_by", None):
+        config = dataclasses.replace(config, stand_by=args.stand_by)
+    return run_worker(config, parse=rejoin_config)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agent_worker", description="One igrl agent, over zenoh.")
     add_arguments(parser)
+    parser.add_argument("--stand-by", type=run_id, metavar="NAME",
+                        help="when the world is gone, wait under this name for the order to rejoin the run's next "
+                             "one (igrl run's own workers; docs/protocol.md, section 11)")
     args = parser.parse_args(argv)
     try:
         return run(args)

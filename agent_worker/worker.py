@@ -11,6 +11,8 @@ world (the in-process layout), one message in and one out per tick.
     that the tick holds
     per tick: observe the rewards, begin a try if asked, act -> actions on agent/<id>/action
     Stop, a signal, or the world's liveliness gone -> checkpoint, Leave, exit
+    (a worker of `igrl run`, given a name to stand by under: the world gone -> checkpoint, then
+    wait for the orchestrator's Rejoin on worker/<name>/rejoin and join its next world)
 
 Parameters are checkpointed atomically every `checkpoint_every` ticks, on a signal and
 on exit, as a params file `igrl evaluate` reads, with the agent's lineage in its metadata.
@@ -18,12 +20,15 @@ on exit, as a params file `igrl evaluate` reads, with the agent's lineage in its
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import queue
 import signal
 import sys
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,6 +47,11 @@ from .registry import LearnerSpec, make_learner
 from .step import AgentStep
 
 log = logging.getLogger("igrl.worker")
+
+STAND_BY_TIMEOUT = 60.0
+"""Seconds a worker of `igrl run` whose world is gone waits for the order to rejoin the next one."""
+ORPHANED_AFTER = 10.0
+"""... and seconds without the run's orchestrator (its liveliness token) after which it stops waiting."""
 
 
 class WorkerError(RuntimeError):
@@ -63,6 +73,9 @@ class WorkerConfig:
     connect: tuple[str, ...] = (DEFAULT_ENDPOINT,)
     listen: tuple[str, ...] = (ANY_LOOPBACK_PORT,)
     join_timeout: float = 10.0
+    stand_by: str = ""
+    """When the world is gone, wait under this name for the orchestrator's order to rejoin its
+    next world (`igrl run` restarting it), rather than exit; empty: exit."""
 
 
 def starting_params(path: str, colour: int, agent: int | None = None,
@@ -272,9 +285,54 @@ class Worker:
         self.inbox.close()
 
 
-def run_worker(config: WorkerConfig, prog: str = "igrl worker") -> int:
+def stand_by(session, config: WorkerConfig, stop: threading.Event,
+             parse: Callable[[list[str]], WorkerConfig]) -> WorkerConfig | None:
+    """Wait on worker/<name>/rejoin for the orchestrator's Rejoin: the configuration its
+    arguments say (with this worker's session and name), or None when stopped, when no order
+    came within STAND_BY_TIMEOUT, or when the orchestrator was gone for ORPHANED_AFTER (a
+    restart opens it a new session: its token goes for a moment).  An order that cannot be
+    followed is answered with the reason, and the worker waits on."""
+    keys = Keys(config.run)
+    orders: queue.SimpleQueue = queue.SimpleQueue()
+    orchestrator = {"present": False, "since": time.monotonic()}
+
+    def seen(sample) -> None:
+        orchestrator.update(present=str(sample.kind).endswith("PUT"), since=time.monotonic())
+
+    watch = session.liveliness().declare_subscriber(keys.orchestrator_alive, seen, history=True)
+    queryable = session.declare_queryable(keys.rejoin(config.stand_by), orders.put)
+    due = time.monotonic() + STAND_BY_TIMEOUT
+    try:
+        while not stop.is_set() and time.monotonic() < due:
+            if not orchestrator["present"] and time.monotonic() - orchestrator["since"] > ORPHANED_AFTER:
+                return None
+            try:
+                query = orders.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            try:
+                order = m.decode(b"" if query.payload is None else query.payload.to_bytes(), m.Rejoin)
+                new = parse(order.args)
+                if new.run != config.run:
+                    raise ValueError(f"this worker plays run {config.run!r}, not {new.run!r}")
+                answer: m.Message = m.Done("rejoin", {})
+            except (m.ProtocolError, ValueError, OSError) as error:
+                new, answer = None, m.Failed(str(error))
+            with query:
+                query.reply(query.key_expr, m.encode(answer))
+            if new is not None:
+                return dataclasses.replace(new, connect=config.connect, listen=config.listen, stand_by=config.stand_by)
+        return None
+    finally:
+        queryable.undeclare()
+        watch.undeclare()
+
+
+def run_worker(config: WorkerConfig, prog: str = "igrl worker",
+               parse: Callable[[list[str]], WorkerConfig] | None = None) -> int:
     """Join, serve, checkpoint and leave; one line on standard error, under the name `prog`,
-    says how it ended."""
+    says how it ended.  With `config.stand_by`, a world gone is followed by a wait for the
+    order to rejoin the next one (its arguments read by `parse`), and so on."""
     stop = threading.Event()
     running: list[Worker] = []
 
@@ -286,24 +344,42 @@ def run_worker(config: WorkerConfig, prog: str = "igrl worker") -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with open_session(config.listen, config.connect) as session:
-            try:
-                worker = Worker(config, session)
-            except WorkerError as error:
-                print(f"{prog}: error: {error}", file=sys.stderr)
-                return 3
-            running.append(worker)
-            began = time.monotonic()
-            try:
-                worker.serve(stop)
-            finally:
-                saved = worker.save()
-                worker.close()
-            where = f"; parameters saved to {saved}" if saved else ""
-            refused = "".join(f", {n} {kind}" for kind, n in sorted(worker.rejections.items()))
-            print(f"{prog}: agent {worker.agent} ({m.COLOURS[config.colour]}, {config.learner.name}) "
-                  f"acted {worker.ticks} ticks in {time.monotonic() - began:.1f} s, {worker.reason}{where}"
-                  + (f"; refused on its tick key{refused[1:]}" if refused else ""), file=sys.stderr)
-            return 1 if worker.world_gone else 0
+            while True:
+                worker = _play(config, session, stop, running, prog)
+                if worker is None:
+                    return 3
+                if not (worker.world_gone and config.stand_by and parse is not None):
+                    return 1 if worker.world_gone else 0
+                print(f"{prog}: standing by as {config.stand_by} for the order to rejoin the run's next world",
+                      file=sys.stderr, flush=True)
+                next_config = stand_by(session, config, stop, parse)
+                if next_config is None:
+                    print(f"{prog}: {'stopped by a signal' if stop.is_set() else 'no order to rejoin came'}",
+                          file=sys.stderr)
+                    return 1
+                config = next_config
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+def _play(config: WorkerConfig, session, stop: threading.Event, running: list[Worker], prog: str) -> Worker | None:
+    """One agent's life in one world: join, serve, checkpoint, leave (None: it could not join)."""
+    try:
+        worker = Worker(config, session)
+    except WorkerError as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return None
+    running[:] = [worker]
+    began = time.monotonic()
+    try:
+        worker.serve(stop)
+    finally:
+        saved = worker.save()
+        worker.close()
+    where = f"; parameters saved to {saved}" if saved else ""
+    refused = "".join(f", {n} {kind}" for kind, n in sorted(worker.rejections.items()))
+    print(f"{prog}: agent {worker.agent} ({m.COLOURS[config.colour]}, {config.learner.name}) "
+          f"acted {worker.ticks} ticks in {time.monotonic() - began:.1f} s, {worker.reason}{where}"
+          + (f"; refused on its tick key{refused[1:]}" if refused else ""), file=sys.stderr, flush=True)
+    return worker

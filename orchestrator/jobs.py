@@ -56,7 +56,7 @@ class Reporter:
         """`run`: the world service of the run (or of a restart) is up."""
 
     def restarting(self, process: str, how: str, checkpoint: PolicyTables | None) -> None:
-        """A process died; every process starts anew and the job rewinds to `checkpoint` (None: the start)."""
+        """A process died; the world and what died start anew and the job rewinds to `checkpoint` (None: the start)."""
 
     def checkpoint_failed(self, out: Path, error: OSError) -> None:
         """The first checkpoint that could not be written; the job goes on."""
@@ -109,7 +109,7 @@ class Training:
 def train(job: TrainConfig, *, stop: threading.Event | None = None, reporter: Reporter | None = None) -> Training:
     """The job in this process, batched over `job.batch` worlds."""
     config = run_config(job)
-    return execute(job, config, lambda: InProcessRuntime(config.world_seeds(), config.rules),
+    return execute(job, config, lambda _previous: InProcessRuntime(config.world_seeds(), config.rules),
                    {"runtime": "in-process"}, stop=stop, reporter=reporter)
 
 
@@ -134,15 +134,17 @@ def run(job: TrainConfig, zenoh: ZenohConfig = ZenohConfig(), *, stop: threading
     secret = run_secret.from_environment() or run_secret.new_secret()  # one for the run, restarts included
     started: list[ZenohRuntime] = []
 
-    def start() -> ZenohRuntime:
+    def start(previous: ZenohRuntime | None) -> ZenohRuntime:
         if not started:  # every check passed: the run begins
             write_run_file(run_dir, config, None if job.start is None else str(job.start), Path(job.out))
+        standing_by = [] if previous is None else previous.stand_down()  # its workers rejoin the new world
         for attempt in range(5 if started else 1):  # a restarted world may find its port still held a moment
             try:
                 runtime = ZenohRuntime(zenoh.run_id, job.seed, config.rules, run_dir, where, world=job.world,
                                        deadline=zenoh.deadline, max_misses=zenoh.max_misses,
                                        checkpoint_every=job.checkpoint_every, view=zenoh.view, batch=config.batch,
-                                       secret=secret)
+                                       secret=secret, standing_by=[c for c in standing_by if c.process.poll() is None],
+                                       labels_from=0 if previous is None else previous.launched)
                 break
             except RuntimeFailure:
                 if attempt == 4 or not started:
@@ -161,7 +163,7 @@ def run(job: TrainConfig, zenoh: ZenohConfig = ZenohConfig(), *, stop: threading
 def execute(job: TrainConfig, config: RunConfig, start_runtime, extra: dict, more_outputs: list[tuple[str, str]] = (),
             max_restarts: int = 0, stop: threading.Event | None = None,
             reporter: Reporter | None = None) -> Training:
-    """Play the job on the runtimes `start_runtime()` builds, once everything is checked,
+    """Play the job on the runtimes `start_runtime(previous)` builds, once everything is checked,
     supervised (up to `max_restarts` deaths of its processes); write the outputs."""
     reporter = reporter or Reporter()
     resume = resumed(job, config)
@@ -172,8 +174,8 @@ def execute(job: TrainConfig, config: RunConfig, start_runtime, extra: dict, mor
     runtimes: list[Runtime] = []  # the one running, then each restarted one
     scalars = Scalars(job.tensorboard, after=first_tick) if job.tensorboard is not None else None
 
-    def start() -> Runtime:
-        runtimes.append(start_runtime())
+    def start(previous: Runtime | None) -> Runtime:
+        runtimes.append(start_runtime(previous))
         return runtimes[-1]
 
     def progress(tick: int, curve: Curve) -> None:

@@ -90,8 +90,13 @@ class Processes:
         for child in running:
             _signal(child, signal.SIGTERM)
         for child in self.wait(running, grace):
-            _signal(child, signal.SIGKILL)
-            child.process.wait()
+            kill(child)
+
+
+def kill(child: Child) -> None:
+    """SIGKILL the child (its whole session) and reap it."""
+    _signal(child, signal.SIGKILL)
+    child.process.wait()
 
 
 def _signal(child: Child, sig: int) -> None:

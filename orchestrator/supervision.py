@@ -1,6 +1,7 @@
-"""A run that survives the death of its processes: when the world or a worker dies, every
-process of the run is stopped and started anew, and the run rewinds to its last checkpoint
-(Erlang/OTP's one-for-all restart, from a known state).
+"""A run that survives the death of its processes: when the world or a worker dies, the run
+rewinds to its last checkpoint on a new runtime, every agent reloaded (Erlang/OTP's
+one-for-all restart, from a known state); `start(previous)` builds it, taking over what of
+the previous one still runs (its workers stand by to rejoin: orchestrator.zenoh_runtime).
 
     result = supervise(config, start_runtime, max_restarts=3, on_restart=tell)
 
@@ -34,12 +35,13 @@ class Unrecoverable(Exception):
         self.death, self.deaths, self.last = death, deaths, last
 
 
-def supervise(config: RunConfig, start: Callable[[], Runtime], resume: PolicyTables | None = None,
+def supervise(config: RunConfig, start: Callable[[Runtime | None], Runtime], resume: PolicyTables | None = None,
               max_restarts: int = DEFAULT_MAX_RESTARTS,
               on_restart: Callable[[ProcessDied, PolicyTables | None], None] | None = None,
               **options) -> TrainResult:
-    """`run_curriculum` on runtimes made by `start`, rewinding to the last checkpoint whenever
-    a process of the run dies, at most `max_restarts` times."""
+    """`run_curriculum` on runtimes made by `start` (given the one a process of which died, or
+    None), rewinding to the last checkpoint whenever a process of the run dies, at most
+    `max_restarts` times."""
     last = [resume]
     deaths: Counter = Counter()
     chained = options.pop("on_checkpoint", None)
@@ -49,15 +51,19 @@ def supervise(config: RunConfig, start: Callable[[], Runtime], resume: PolicyTab
         if chained is not None:
             chained(tables)
 
-    while True:
-        runtime = start()
-        try:
-            return run_curriculum(config, runtime, resume=last[0], on_checkpoint=keep, **options)
-        except ProcessDied as death:
-            deaths[death.child.name] += 1
-            if sum(deaths.values()) > max_restarts:
-                raise Unrecoverable(death, deaths, last[0]) from None
-            if on_restart is not None:
-                on_restart(death, last[0])
-        finally:
+    runtime: Runtime | None = start(None)
+    try:
+        while True:
+            try:
+                return run_curriculum(config, runtime, resume=last[0], on_checkpoint=keep, **options)
+            except ProcessDied as death:
+                deaths[death.child.name] += 1
+                if sum(deaths.values()) > max_restarts:
+                    raise Unrecoverable(death, deaths, last[0]) from None
+                if on_restart is not None:
+                    on_restart(death, last[0])
+            previous, runtime = runtime, None
+            runtime = start(previous)  # it ends `previous`, whatever becomes of the new one
+    finally:
+        if runtime is not None:
             runtime.close()

@@ -6,7 +6,9 @@ The orchestrator holds no world and no learner: it starts the processes, sends c
 requests to the world (configure, try, flush, remove, shutdown), and reads parameters from
 the workers' policy queryables.  It watches every process it started: one that exits while
 the run needs it raises ProcessDied, noticed within half a second while a request waits, and
-after every answer.  With a fixed roster and no missed deadline, a run gives
+after every answer.  After a death, `stand_down` ends the runtime but the workers still
+running, which stand by for the next runtime of the run to give them agents to play again
+(`Rejoin`), so that a restart starts only what died.  With a fixed roster and no missed deadline, a run gives
 exactly the trajectory of the in-process run of its world seed: the same engine, the same
 agent-side step and the same counter-based draws, in other processes.
 """
@@ -33,7 +35,7 @@ from world_service.maps import WorldMap, render_map
 from world_service.rules import Rules
 
 from .journal import Journal
-from .launch import Child, Placement, Processes
+from .launch import Child, Placement, Processes, kill
 
 START_TIMEOUT = 30.0
 
@@ -55,12 +57,15 @@ class ProcessDied(RuntimeFailure):
 class ZenohRuntime:
     """`batch` worlds over zenoh, from world `world` of the run seed; see `orchestrator.runtime.Runtime`.
     `placements` says where the world (`world_service`) and the workers (`agent_worker`) start
-    (`orchestrator.launch.Placement`; default: here, with no more options)."""
+    (`orchestrator.launch.Placement`; default: here, with no more options); `standing_by` are
+    workers of an earlier runtime of the run (`stand_down`), given agents before new ones start,
+    and `labels_from` its `launched`, so that no label (nor process name) comes twice in a run."""
 
     def __init__(self, run: str, seed: int, rules: Rules, run_dir: Path, endpoint: str, world: int = 0,
                  deadline: float = 2.0, max_misses: int = 3, checkpoint_every: int = 10_000,
                  view: bool = False, listen: str = ANY_LOOPBACK_PORT, batch: int = 1,
-                 secret: str | None = None, placements: Mapping[str, Placement] | None = None) -> None:
+                 secret: str | None = None, placements: Mapping[str, Placement] | None = None,
+                 standing_by: list[Child] = (), labels_from: int = 0) -> None:
         self.keys, self.run, self.endpoint = Keys(run), run, endpoint
         self.batch = batch
         self.seeds = world_seeds(seed, batch, world)
@@ -72,11 +77,13 @@ class ZenohRuntime:
         self.secret = secret or run_secret.from_environment() or run_secret.new_secret()
         self.secret_file = run_secret.write_file(self.run_dir / "secret", self.secret)
         self.processes = Processes(self.run_dir / "logs", {run_secret.VARIABLE: self.secret}, placements)
+        self.processes.children.extend(standing_by)  # closed with the rest if this runtime fails to start
+        self._standing_by = list(standing_by)
         self.tick = 0
         self._agents: dict[int, int] = {}
         self._workers: dict[int, Child] = {}
         self._events: queue.SimpleQueue = queue.SimpleQueue()
-        self._launched = 0
+        self.launched = labels_from  # labels given: the next worker is <run>-<launched>, never one before
         self._broken = False  # a process died: the run cannot go on
         self._launched_lineage: dict[str, dict] = {}  # label -> lineage of the workers started here
         self._learners: dict[int, LearnerSpec] = {}  # agent -> its learner (asked of agents attached by hand)
@@ -197,12 +204,12 @@ class ZenohRuntime:
 
     def add_agent(self, colour: int, learner: LearnerSpec, params: np.ndarray | None = None,
                   lineage: dict | None = None) -> int:
-        label = f"{self.run}-{self._launched}"
-        self._launched += 1
+        label = f"{self.run}-{self.launched}"
+        self.launched += 1
         self._launched_lineage[label] = dict(lineage or {})
         self.control("expect", label=label)  # attached as soon as it is ready, not at the next try
         args = ["--run", self.run, "--colour", str(colour), "--learner", learner.name,
-                "--learner-config", json.dumps(dict(learner.config)), "--connect", self.endpoint,
+                "--learner-config", json.dumps(dict(learner.config)),
                 "--label", label, "--checkpoint", str(self.run_dir / "agents" / "agent-{agent}.npz"),
                 "--checkpoint-every", str(self.checkpoint_every), "--lineage", json.dumps(lineage or {})]
         if params is not None:
@@ -211,7 +218,10 @@ class ZenohRuntime:
             params_file.save(start, PolicyTables(np.asarray(params)[:, None], [colour], {"lineage": lineage or {}}))
             # one table per world: the file's replica b is world b's
             args += ["--params", str(start), "--params-agent", "0"]
-        child = self.processes.start(f"agent-{label}", "agent_worker", args)
+        child = self._rejoined(args)
+        if child is None:
+            name = f"agent-{label}"
+            child = self.processes.start(name, "agent_worker", [*args, "--connect", self.endpoint, "--stand-by", name])
         due = time.monotonic() + START_TIMEOUT
         while time.monotonic() < due:
             agent = self._drain_events(label, timeout=0.2)
@@ -224,10 +234,31 @@ class ZenohRuntime:
             self.check_processes()
         raise RuntimeFailure(f"worker {label} did not attach within {START_TIMEOUT:g} s:\n{child.tail()}")
 
+    def _rejoined(self, args: list[str]) -> Child | None:
+        """A worker standing by, told to join with `args`; None when none is left that takes it."""
+        while self._standing_by:
+            child = self._standing_by.pop(0)
+
+            def alive() -> None:
+                self.check_processes()
+                if child.process.poll() is not None:
+                    raise ProcessDied(child, child.process.returncode)
+
+            try:
+                answer = ask(self.session, self.keys.rejoin(child.name), m.encode(m.Rejoin(args)), 10.0, alive)
+            except ProcessDied as death:
+                if death.child is not child:
+                    raise
+                continue  # it did not stand by (it exited): the next one, or a new worker
+            if answer is not None and isinstance(m.decode(answer, m.Done, m.Failed), m.Done):
+                return child
+            kill(child)
+        return None
+
     def skip_agent(self, colour: int) -> int:
         """A join never made ready, whose id the world gives up after its ready timeout."""
-        label = f"{self.run}-gap-{self._launched}"
-        self._launched += 1
+        label = f"{self.run}-gap-{self.launched}"
+        self.launched += 1
         self._launched_lineage[label] = {}
         answer = ask(self.session, self.keys.join, m.encode(m.JoinRequest(colour, "none", label, self.batch)),
                      START_TIMEOUT, self.check_processes)
@@ -287,6 +318,18 @@ class ZenohRuntime:
         if alive is not None:
             alive()
         return None if answer is None else m.decode(answer, m.Policy, m.Failed)
+
+    def stand_down(self) -> list[Child]:
+        """After a death: the world killed (so that every worker sees it gone and stands by), this
+        runtime closed, and the workers still running handed over, for the next runtime."""
+        self._broken = True
+        kill(self.world)
+        spare = [c for c in self.processes.children if c is not self.world and c.process.poll() is None]
+        self.processes.children = [self.world]
+        self._workers.clear()
+        self._standing_by = []
+        self.close()
+        return spare
 
     def close(self) -> None:
         """Shut the world down (its agents save and exit), then reap every process.  After a

@@ -11,6 +11,8 @@
     igrl/<run>/agent/<id>/action    that agent -> world: action or leave
     igrl/<run>/agent/<id>/alive     liveliness token of the agent's worker
     igrl/<run>/agent/<id>/policy    queryable of the worker: policy get / set
+    igrl/<run>/worker/<name>/rejoin queryable of a worker of `igrl run` whose world is gone:
+                                    rejoin the run's next world as told
 """
 
 from __future__ import annotations
@@ -81,6 +83,10 @@ class Keys:
 
     def policy(self, agent: int) -> str:
         return f"{self.root}/agent/{agent}/policy"
+
+    def rejoin(self, name: str) -> str:
+        """Where a worker started by `igrl run` as `name` stands by when its world is gone."""
+        return f"{self.root}/worker/{check_run_id(name)}/rejoin"
 
     @property
     def every_action(self) -> str:

@@ -432,6 +432,23 @@ def policy_bytes(theta: np.ndarray) -> bytes:
     return np.ascontiguousarray(theta, dtype="<f8").tobytes()
 
 
+@dataclass(slots=True)
+class Rejoin(Message):
+    """orchestrator -> a worker it started whose world is gone (query on worker/<name>/rejoin):
+    join the run's next world with these command-line arguments (those of `python -m
+    agent_worker`, but the zenoh ones: the worker keeps its session)."""
+
+    TYPE: ClassVar[str] = "rejoin"
+    args: list[str]
+
+    @classmethod
+    def read(cls, d):
+        args = _get(d, "args")
+        if type(args) is not list or len(args) > 64 or not all(type(a) is str and len(a) <= 1 << 16 for a in args):
+            raise ProtocolError("field", "'args' must be a list of at most 64 strings")
+        return cls(args)
+
+
 CONTROL_OPS = ("configure", "try", "flush", "status", "remove", "expect", "view", "shutdown")
 
 
@@ -532,7 +549,7 @@ class View(Message):
 
 TYPES: dict[str, type[Message]] = {
     cls.TYPE: cls for cls in (JoinRequest, Welcome, Refused, Tick, Action, Ticks, Actions, Leave, Stop, PolicyGet,
-                              PolicySet, Policy, Control, Done, Failed, Metrics, Event, View)
+                              PolicySet, Policy, Control, Done, Failed, Metrics, Event, View, Rejoin)
 }
 
 # ------------------------------------------------------------------ codec

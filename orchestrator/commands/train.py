@@ -192,7 +192,8 @@ class Shown(Reporter):
 
     def restarting(self, process: str, how: str, checkpoint: PolicyTables | None) -> None:
         since = f"its last checkpoint (tick {checkpoint.meta['ticks']})" if checkpoint else "the start"
-        self.say(f"{process} {how}; every process starts anew and the run rewinds to {since}")
+        self.say(f"{process} {how}; the world and what died start anew, the other workers rejoin, and the run "
+                 f"rewinds to {since}")
 
     def checkpoint_failed(self, out: Path, error: OSError) -> None:
         self.checkpoint_failed_once = True

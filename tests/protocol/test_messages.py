@@ -24,7 +24,7 @@ EXAMPLES = [
     m.Policy(3, {"name": "olpomdp", "config": {}}, [2, 256, 4], b"\0" * 16384, 99, {}),
     m.Control("try", {"ticks": 5, "map": None}), m.Done("try", {"fusions": b"\0" * 8}), m.Failed("no"),
     m.Metrics(5, 2, 1000.0, 2, {"garbage": 1}, 0, None), m.Event("attached", 3, 1, 5, "", "w1"),
-    m.View(5, "...\n.Y.\n...\n"),
+    m.View(5, "...\n.Y.\n...\n"), m.Rejoin(["--run", "main", "--colour", "blue"]),
 ]
 
 
@@ -51,10 +51,13 @@ GOOD = {"v": V, "type": "action", "agent": 0, "tick": 4, "token": "t", "action":
                                                     "field"),
     (msgpack.packb({"v": V, "type": "control", "op": "try", "args": []}), "field"),
     (msgpack.packb({"v": V, "type": "control", "op": "explode", "args": {}}), "field"),
+    (msgpack.packb({"v": V, "type": "rejoin", "args": "--colour blue"}), "field"),
+    (msgpack.packb({"v": V, "type": "rejoin", "args": ["--colour", 1]}), "field"),
+    (msgpack.packb({"v": V, "type": "rejoin", "args": ["x"] * 65}), "field"),
 ])
 def test_malformed_messages_are_refused_with_their_kind(payload, kind):
     with pytest.raises(m.ProtocolError) as error:
-        m.decode(payload, m.Action, m.Leave, m.Control)
+        m.decode(payload, m.Action, m.Leave, m.Control, m.Rejoin)
     assert error.value.kind == kind and error.value.kind in m.REJECTION_KINDS
 
 

@@ -1,7 +1,8 @@
 """`igrl run` under kill -9, as a user meets it: a worker or the world killed while the run is
 under way (also while the group grows by cloning, and while checkpoints flush and read every
-agent's tables) is restarted with every other process, the run rewinds to its last checkpoint
-and ends with exactly the parameters of the undisturbed run; more deaths than --max-restarts
+agent's tables) is restarted with the world, the other workers rejoin the new world in their
+own processes, the run rewinds to its last checkpoint and ends with exactly the parameters of
+the undisturbed run; more deaths than --max-restarts
 end the run with one line, status 1, and a checkpoint that --resume finishes exactly."""
 
 from __future__ import annotations
@@ -45,6 +46,11 @@ def wait_for(condition, timeout: float = 60.0, process=None) -> None:
         assert time.monotonic() < due, "the condition never came"
         assert process is None or process.poll() is None, "the run ended first"
         time.sleep(0.02)
+
+
+def worker_logs(out: Path) -> dict[str, str]:
+    """Each worker process's log, by process name: one log a process, whatever it played."""
+    return {log.stem: log.read_text() for log in sorted((out.parent / f"{out.name}.run" / "logs").glob("agent-*.log"))}
 
 
 def stop(*processes: subprocess.Popen | None) -> None:
@@ -102,6 +108,12 @@ def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tm
     assert len(died) == 1 and died[0]["process"] == "agent-killed-1" and died[0]["rewound_to"] > 0
     assert [e["event"] for e in journal].count("start") == 2
     assert run.noticed_within(tmp_path / "run.npz.run" / "journal.jsonl") < 2.5
+    # the survivor rejoined in its own process (as label killed-2), a new one replaced the dead
+    # (killed-3), then two for the growth: labels never come twice in a run
+    logs = worker_logs(tmp_path / "run.npz")
+    assert sorted(logs) == ["agent-killed-0", "agent-killed-1", "agent-killed-3", "agent-killed-4",
+                            "agent-killed-5"]
+    assert [name for name, log in logs.items() if "standing by as" in log] == ["agent-killed-0"]
 
 
 def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):
@@ -116,6 +128,9 @@ def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(t
     assert "world was killed by signal 9" in err and "Traceback" not in err
     assert run.noticed_within(tmp_path / "run.npz.run" / "journal.jsonl") < 2.5
     assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
+    logs = worker_logs(tmp_path / "run.npz")  # both workers rejoined: no process started for them
+    assert sorted(logs) == ["agent-killed-0", "agent-killed-1", "agent-killed-4", "agent-killed-5"]
+    assert all(logs[f"agent-killed-{i}"].count("standing by as") == 1 for i in (0, 1))
 
 
 @pytest.mark.slow  # held fast by test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed

@@ -1,0 +1,70 @@
+"""A worker of `igrl run` (`--stand-by NAME`) whose world is gone stands by on
+worker/NAME/rejoin: an order it cannot follow gets the reason and it waits on; an order it can
+follow makes it join the next world with the order's arguments, in the same process; with no
+orchestrator for ORPHANED_AFTER seconds it stops waiting and exits (docs/protocol.md)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+from agent_worker.worker import ORPHANED_AFTER
+from protocol import messages as m
+from protocol.keys import Keys
+from protocol.session import ask
+from tests.runtime.conftest import Watcher, start_world
+
+RUN = "rejoin"
+
+
+def order(session, name: str, args: list[str]) -> m.Message:
+    answer = ask(session, Keys(RUN).rejoin(name), m.encode(m.Rejoin(args)), 10.0)
+    assert answer is not None, "the worker did not answer its order"
+    return m.decode(answer, m.Done, m.Failed)
+
+
+def test_a_worker_whose_world_is_gone_rejoins_the_next_one_as_ordered(procs, endpoint, session, tmp_path):
+    watcher = Watcher(session, RUN)
+    token = session.liveliness().declare_token(Keys(RUN).orchestrator_alive)
+    world = start_world(procs, RUN, endpoint)
+    watcher.wait_world()
+    worker = procs.start("w", "agent_worker", ["--run", RUN, "--connect", endpoint, "--colour", "yellow",
+                                               "--label", "first", "--stand-by", "w"])
+    assert watcher.event("attached").label == "first"
+    os.killpg(world.process.pid, signal.SIGKILL)
+    world.process.wait()
+    start_world(procs, RUN, endpoint)  # the orders go through it (the peers' links are the world's)
+    watcher.wait_world()
+
+    refused = order(session, "w", ["--run", RUN, "--colour", "purple"])
+    assert isinstance(refused, m.Failed) and "purple" in refused.reason
+    other_run = order(session, "w", ["--run", "another", "--colour", "blue"])
+    assert isinstance(other_run, m.Failed) and "'another'" in other_run.reason
+    time.sleep(0.5)
+    assert worker.process.poll() is None  # it waits on, and has not joined the new world by itself
+    assert watcher.events.empty()
+    assert isinstance(order(session, "w", ["--run", RUN, "--colour", "blue", "--label", "second"]), m.Done)
+    attached = watcher.event("attached")
+    assert (attached.label, attached.colour, attached.agent) == ("second", 1, 0)
+    assert worker.process.poll() is None
+
+    token.undeclare()  # no orchestrator any more: once the world goes, the worker does not wait long
+    watcher.control("shutdown")
+    assert worker.process.wait(10) == 0  # stopped by its world: not a world gone
+    log = worker.log.read_text()
+    assert "standing by as w" in log and "stopped by the world" in log
+
+
+def test_a_worker_standing_by_with_no_orchestrator_exits(procs, endpoint, session):
+    watcher = Watcher(session, RUN)
+    world = start_world(procs, RUN, endpoint)
+    watcher.wait_world()
+    worker = procs.start("w", "agent_worker", ["--run", RUN, "--connect", endpoint, "--colour", "yellow",
+                                               "--stand-by", "w"])
+    watcher.event("attached")
+    os.killpg(world.process.pid, signal.SIGKILL)
+    gone = time.monotonic()
+    assert worker.process.wait(ORPHANED_AFTER + 10) == 1
+    assert ORPHANED_AFTER <= time.monotonic() - gone
+    assert "no order to rejoin came" in worker.log.read_text()
