@@ -3,11 +3,12 @@ index by position instead of by id, a swapped pair, a wrong constant, a rejectio
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
 puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
 
-Three rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+Four rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
 it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
 alone, repeating none of the first round's edits; each of its mutants runs the whole test files
 of its module's area (one constant per module below), not tests picked to catch it.  THIRD_ROUND
-was written the same way, repeating no edit of the first two."""
+was written the same way, repeating no edit of the first two, and FOURTH_ROUND the same way again
+(from the product code and docs/, no test read), repeating no edit of the first three."""
 
 from __future__ import annotations
 
@@ -632,5 +633,189 @@ THIRD_ROUND: tuple[Mutant, ...] = (
            "if value < low or value > high", SKIPPED, CLI),
 )
 
-ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND}
-MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND
+# ---------------------------------------------------------------------------------------- the fourth round
+# Written later again from the product code and docs/ alone (no test file read), repeating no edit
+# of the first three rounds, weighted to the modules they covered least; each mutant runs the area
+# constant of its module (orchestrator/commands/replay.py: REPLAY; jobs.py's restart: SUPERVISION).
+
+FOURTH_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ orchestrator/training.py, zenoh_runtime.py
+    Mutant("training4-curve-window-counts-carried-over", "orchestrator/training.py",
+           "                self._counted[:] = 0\n", "", SKIPPED, TRAINING),
+    Mutant("training4-experiment-first-tick-at-its-end", "orchestrator/training.py",
+           '        starts.append({**e.as_dict(), "first_tick": tick})\n        tick += e.total_ticks\n',
+           '        tick += e.total_ticks\n        starts.append({**e.as_dict(), "first_tick": tick})\n',
+           OFF_BY_ONE, TRAINING),
+    Mutant("training4-resumed-curve-window-restarts", "orchestrator/training.py",
+           'state["in_window"], state["elapsed"])', '0, state["elapsed"])', SKIPPED, TRAINING),
+    Mutant("training4-hand-agent-lineage-empty", "orchestrator/training.py",
+           'lineage.get(a, {"attached_by": "hand"})', "lineage.get(a, {})", CONSTANT, TRAINING),
+    Mutant("zenoh-runtime4-world-plays-from-world-0", "orchestrator/zenoh_runtime.py",
+           '"--world", str(world),', '"--world", "0",', CONSTANT, ZENOH_RUNTIME),
+    Mutant("zenoh-runtime4-hand-agents-journaled-as-ours", "orchestrator/zenoh_runtime.py",
+           'by="orchestrator" if ours else "hand"', 'by="orchestrator"', SKIPPED, ZENOH_RUNTIME),
+    # ------------------------------------------------------------ orchestrator/supervision.py, jobs.py (a restart)
+    Mutant("supervision4-unrecoverable-names-the-first-checkpoint", "orchestrator/supervision.py",
+           "raise Unrecoverable(death, deaths, last[0]) from None",
+           "raise Unrecoverable(death, deaths, resume) from None", CONSTANT, SUPERVISION),
+    Mutant("jobs4-death-journaled-as-rewound-to-the-start", "orchestrator/jobs.py",
+           'rewound_to = checkpoint.meta["ticks"] if checkpoint else 0', "rewound_to = 0", CONSTANT, SUPERVISION),
+    # ------------------------------------------------------------ orchestrator/replay.py, commands/replay.py
+    Mutant("replay4-orchestrators-agents-leaving-refused", "orchestrator/replay.py",
+           'elif kind in ("left", "detached") and entry.get("by") == "hand":',
+           'elif kind in ("left", "detached"):', SKIPPED, REPLAY),
+    Mutant("replay4-other-parameters-exit-0", "orchestrator/commands/replay.py",
+           "    return 0 if same else 1", "    return 0", CONSTANT, REPLAY),
+    Mutant("replay4-journal-of-another-run-taken", "orchestrator/commands/replay.py",
+           "    if runtime.left_over():\n"
+           "        first = runtime.left_over()[0]\n"
+           '        raise ReplayError(f"{run_dir}: the journal has agent {first.agent} coming in at tick '
+           '{first.tick}, which the "\n'
+           '                          "replayed run never reached: the journal does not belong to this run")\n',
+           "", SKIPPED, REPLAY),
+    # ------------------------------------------------------------ orchestrator/curriculum.py, auto_curriculum.py
+    Mutant("curriculum4-error-names-the-line-before", "orchestrator/curriculum.py",
+           "enumerate(text.splitlines(), start=1)", "enumerate(text.splitlines())", OFF_BY_ONE, CURRICULUM),
+    Mutant("curriculum4-written-without-its-new-cubes", "orchestrator/curriculum.py",
+           "if before is None or before.cube_colours != e.cube_colours:", "if before is None:", SKIPPED, CURRICULUM),
+    Mutant("curriculum4-chosen-start-gets-full-tries", "orchestrator/curriculum.py",
+           'Experiment(e.ticks, len(entry["tries"]), e.width',
+           "Experiment(e.ticks, e.auto.tries_per_start, e.width", CONSTANT, CURRICULUM),
+    Mutant("auto4-walk-depth-one-tick", "orchestrator/auto_curriculum.py",
+           'source.depth + self.settings.walk, "walk")', 'source.depth + 1, "walk")', CONSTANT, AUTO_CURRICULUM),
+    Mutant("auto4-4x3-grid-refused", "orchestrator/auto_curriculum.py",
+           "if settings.width < 4 or settings.height < 3:",
+           "if settings.width < 4 or settings.height < 4:", OFF_BY_ONE, AUTO_CURRICULUM),
+    Mutant("auto4-success-of-the-last-try-only", "orchestrator/auto_curriculum.py",
+           'entry["success"] = float(np.mean(entry["tries"]))', 'entry["success"] = success', SKIPPED, AUTO_CURRICULUM),
+    # ------------------------------------------------------------ orchestrator/experiments.py, stats.py, evaluation.py
+    Mutant("experiments4-random-and-heuristic-grids-swapped", "orchestrator/experiments.py",
+           '"random": None, "heuristic": heuristic_tables(),',
+           '"random": heuristic_tables(), "heuristic": None,', SWAPPED, EXPERIMENTS),
+    Mutant("experiments4-curve-point-at-the-curriculum-end-kept", "orchestrator/experiments.py",
+           "if tick > after]", "if tick >= after]", OFF_BY_ONE, EXPERIMENTS),
+    Mutant("stats4-interval-not-clipped-at-the-floor", "orchestrator/stats.py",
+           "low = mean - half if floor is None else max(floor, mean - half)", "low = mean - half", SKIPPED, STATS),
+    Mutant("evaluation4-more-replicas-than-series", "orchestrator/evaluation.py",
+           "min(population.series, tables.theta.shape[0])", "tables.theta.shape[0]", SKIPPED, EXPERIMENTS),
+    # ------------------------------------------------------------ orchestrator/sweep.py, experiment_run.py
+    Mutant("sweep4-differing-units-merged", "orchestrator/sweep.py",
+           "            if key in joined.pieces and joined.pieces[key] != piece:\n"
+           '                raise UsageError(f"merge: unit {list(key)} differs between the folders (other code or '
+           'backend?)")\n',
+           "", SKIPPED, SWEEP),
+    Mutant("sweep4-merge-missing-one-unit-taken", "orchestrator/sweep.py",
+           '    if missing:\n        raise UsageError(f"merge: {len(missing)} units',
+           '    if len(missing) > 1:\n        raise UsageError(f"merge: {len(missing)} units', OFF_BY_ONE, SWEEP),
+    Mutant("experiment-run4-finished-results-overwritten", "orchestrator/experiment_run.py",
+           '    if (folder / "results.json").exists():\n'
+           '        raise UsageError(f"--out {folder}: holds the results of an earlier run; choose another --out, or '
+           'remove "\n'
+           '                         "the folder to run it again")\n',
+           "", SKIPPED, EXPERIMENT_RUN),
+    Mutant("experiment-run4-share-folder-k-and-n-swapped", "orchestrator/experiment_run.py",
+           'f"-share-{self.share.index}-of-{self.share.count}"',
+           'f"-share-{self.share.count}-of-{self.share.index}"', SWAPPED, EXPERIMENT_RUN),
+    # ------------------------------------------------------------ api.py, jobs.py, job_setup.py, commands/*.py, cli.py
+    Mutant("api4-random-baseline-plays-the-heuristic", "orchestrator/api.py",
+           'heuristic_tables() if config.baseline == "heuristic" else None',
+           'heuristic_tables() if config.baseline == "random" else None', SWAPPED, API),
+    Mutant("jobs4-run-without-out-taken", "orchestrator/jobs.py",
+           "    if job.out is None:\n"
+           '        raise UsageError("--out: a run over processes writes its parameters and checkpoints; give a '
+           'params file")\n',
+           "", SKIPPED, API),
+    Mutant("job-setup4-short-run-window-of-1000", "orchestrator/job_setup.py",
+           "window = min(DEFAULT_WINDOW, curriculum.total_ticks)", "window = DEFAULT_WINDOW", SKIPPED, CLI),
+    Mutant("job-setup4-resume-into-its-own-out-refused", "orchestrator/job_setup.py",
+           "if out is not None and (job.resume is None or Path(job.resume).resolve() != out.resolve()):",
+           "if out is not None:", SKIPPED, CLI),
+    Mutant("job-setup4-alpha-and-beta-swapped", "orchestrator/job_setup.py",
+           '{"alpha": job.alpha, "beta": job.beta}', '{"alpha": job.beta, "beta": job.alpha}', SWAPPED, CLI),
+    Mutant("cli4-share-0-taken", "orchestrator/commands/experiment.py",
+           "if not 1 <= share.index <= share.count:", "if not 0 <= share.index <= share.count:", OFF_BY_ONE, CLI),
+    Mutant("cli4-params-saved-elsewhere-exits-0", "orchestrator/commands/train.py",
+           "return EXIT_RUNTIME if training.outputs_failed or training.params != out else 0",
+           "return EXIT_RUNTIME if training.outputs_failed else 0", SKIPPED, CLI),
+    Mutant("cli4-no-color-ignored", "orchestrator/commands/services.py",
+           'return stream.isatty() and not environ.get("NO_COLOR")', "return stream.isatty()", SKIPPED, CLI),
+    Mutant("cli4-machinery-failure-exits-2", "orchestrator/cli.py",
+           "    except (WorkerError, RuntimeFailure) as error:  # a process of a run failed, or did not answer\n"
+           '        print(f"igrl {args.command}: error: {error}", file=sys.stderr)\n'
+           "        return EXIT_RUNTIME\n",
+           "    except (WorkerError, RuntimeFailure) as error:  # a process of a run failed, or did not answer\n"
+           '        print(f"igrl {args.command}: error: {error}", file=sys.stderr)\n'
+           "        return EXIT_USAGE\n", OTHER_KIND, CLI),
+    Mutant("cli4-step-plays-the-run-seed-as-a-world-seed", "orchestrator/commands/inspect.py",
+           "    seed = world_seed(args.seed)", "    seed = args.seed", CONSTANT, CLI),
+    # ------------------------------------------------------------ agent_worker: worker, command, params, qlearning ...
+    Mutant("worker4-policy-origin-is-the-current-table", "agent_worker/worker.py",
+           "theta = self.origin if origin else self.step.learner.get_params()",
+           "theta = self.step.learner.get_params()", SKIPPED, WORKER),
+    Mutant("worker4-one-world-set-from-several-tables", "agent_worker/worker.py",
+           "        if world is not None and len(theta) != 1:\n"
+           '            raise ValueError(f"one table for world {world}, got {len(theta)}")\n',
+           "", SKIPPED, WORKER),
+    Mutant("worker-command4-params-agent-and-replica-swapped", "agent_worker/command.py",
+           "starting_params(args.params, args.colour, args.params_agent, args.params_replica)",
+           "starting_params(args.params, args.colour, args.params_replica, args.params_agent)",
+           SWAPPED, WORKER_COMMAND),
+    Mutant("params4-output-keeps-mkstemps-0600", "agent_worker/params.py",
+           "        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; an output is as readable as any other file\n",
+           "", SKIPPED, PARAMS),
+    Mutant("params4-other-version-loaded", "agent_worker/params.py",
+           "            if version != VERSION:\n"
+           '                raise fail(f"parameter file version {version}; this igrl reads version {VERSION}")\n',
+           "", SKIPPED, PARAMS),
+    Mutant("qlearning4-transition-kept-across-tries", "agent_worker/qlearning.py",
+           "    def begin_try(self, tick: int) -> None:\n        self._pending = None\n",
+           "    def begin_try(self, tick: int) -> None:\n        pass\n", SKIPPED, LEARNERS),
+    Mutant("step4-reward-observed-again", "agent_worker/step.py",
+           "            self.learner.observe(reward)\n            self.acted = False\n",
+           "            self.learner.observe(reward)\n", SKIPPED, STEP),
+    # ------------------------------------------------------------ world_service: service, control, command, maps ...
+    Mutant("service4-efficiency-summed-over-worlds", "world_service/service.py",
+           "1000.0 * sum(window) / len(window) / self.batch",
+           "1000.0 * sum(window) / len(window)", SKIPPED, WORLD_SERVICE),
+    Mutant("service4-gone-worker-counted-as-detached", "world_service/service.py",
+           'self.remove(agent, "left", "its worker is gone")',
+           'self.remove(agent, "detached", "its worker is gone")', CONSTANT, WORLD_SERVICE),
+    Mutant("control4-view-off-by-default", "world_service/control.py",
+           'world.view = m.bool_field(args, "on") if "on" in args else True',
+           'world.view = m.bool_field(args, "on") if "on" in args else False', CONSTANT, WORLD_SERVICE),
+    Mutant("control4-configure-tick-ignored", "world_service/control.py",
+           "world.core.resize(width, height, cubes, tick)",
+           "world.core.resize(width, height, cubes)", SKIPPED, WORLD_SERVICE),
+    Mutant("world-command4-colour-rule-inverted", "world_service/command.py",
+           "return Rules(not args.any_colour_fusion,", "return Rules(args.any_colour_fusion,", SWAPPED, WORLD_SERVICE),
+    Mutant("maps4-error-column-0-based", "world_service/maps.py",
+           'where = f"{source}:{number}:{x + 1}"', 'where = f"{source}:{number}:{x}"', OFF_BY_ONE, MAPS),
+    Mutant("maps4-agent-letters-swapped", "world_service/maps.py",
+           'cells[p.y][p.x] = "YB"[p.colour]', 'cells[p.y][p.x] = "BY"[p.colour]', SWAPPED, MAPS),
+    Mutant("pettingzoo4-truncated-a-tick-late", "world_service/pettingzoo.py",
+           "over = self.tick >= self.max_ticks", "over = self.tick > self.max_ticks", OFF_BY_ONE, PERCEPTION),
+    # ------------------------------------------------------------ protocol: messages, keys, draws, secret
+    Mutant("messages4-non-finite-float-field-taken", "protocol/messages.py",
+           "    if type(value) is float:\n        if math.isfinite(value):\n            return value\n",
+           "    if type(value) is float:\n        return value\n", SKIPPED, PROTOCOL),
+    Mutant("messages4-mac-unchecked", "protocol/messages.py",
+           "head[-8 - len(_MAC_TAIL):-8] != _MAC_TAIL \\\n"
+           '            or not hmac.compare_digest(hmac.digest(key, head, "sha256")[:MAC_BYTES], mac):',
+           "head[-8 - len(_MAC_TAIL):-8] != _MAC_TAIL:", SKIPPED, PROTOCOL),
+    Mutant("messages4-junk-counted-as-type", "protocol/messages.py",
+           'raise ProtocolError("garbage", "a message is a msgpack map; this does not start as one")',
+           'raise ProtocolError("type", "a message is a msgpack map; this does not start as one")',
+           OTHER_KIND, PROTOCOL),
+    Mutant("keys4-run-id-prefix-taken", "protocol/keys.py",
+           "not _RUN_ID.fullmatch(run)", "not _RUN_ID.match(run)", SKIPPED, PROTOCOL),
+    Mutant("draws4-multipliers-swapped", "protocol/draws.py",
+           "    x = x * _M1\n    x = x ^ (x >> _S27)\n    x = x * _M2\n",
+           "    x = x * _M2\n    x = x ^ (x >> _S27)\n    x = x * _M1\n", SWAPPED, SEEDS),
+    Mutant("secret4-any-character-taken", "protocol/secret.py",
+           "if not 16 <= len(secret) <= 256 or not set(secret) <= _ALPHABET:",
+           "if not 16 <= len(secret) <= 256:", SKIPPED, SESSION),
+)
+
+ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND,
+                                        "4": FOURTH_ROUND}
+MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND
