@@ -2,13 +2,16 @@
 folder: the run's configuration (`run.json`, written by `igrl run`) and the roster changes of
 its journal that the orchestrator did not make itself: agents attached by hand, each with the
 learner and the tables it joined with (asked of its worker when it attached, saved under
-`attached/`), and agent ids given up by workers that never got ready.
+`attached/`), their leaving, and agent ids given up by workers that never got ready.
 
 An orchestrated world attaches such agents only where a replay can place them (docs/runtime.md):
 at the start of a try, or when they are ahead of a worker the orchestrator is starting.  So the
 replay runtime puts each in at the same point: before the try that starts at its tick, or
-before the orchestrator's agent that took the next id.  Everything else is the curriculum loop
-of `orchestrator.training`, the same for the run and its replay.
+before the orchestrator's agent that took the next id.  An agent that leaves is out from the
+tick boundary the world freed its cell at (the journal's tick), and, from the tick after the
+last one whose action the world took (the journal's `acted`), it stands without acting, as
+the world left it while it went.  Everything else is the curriculum loop of
+`orchestrator.training`, the same for the run and its replay.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from __future__ import annotations
 import json
 import tomllib
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -67,25 +70,36 @@ def read_run_file(run_dir: Path) -> tuple[RunConfig, Path]:
 
 @dataclass(frozen=True)
 class Change:
-    """An agent the world took in by itself: attached by hand (with what it joined with), or an
-    id given up (`tables` None)."""
+    """An agent the world took in by itself: attached by hand (with what it joined with, and,
+    if it went, when), or an id given up (`tables` None)."""
 
     agent: int
     colour: int
     tick: int
     learner: LearnerSpec | None = None
     tables: np.ndarray | None = None
+    left_at: int | None = None
+    """The tick boundary at which its cell was freed (it left or was detached); None: it stayed."""
+    acted: int | None = None
+    """Then, the last tick whose action the world took from it (None: none)."""
+
+    def silent_at(self, tick: int) -> bool:
+        """Whether at `tick` it is in the world without acting (it is going)."""
+        return self.left_at is not None and (self.acted is None or self.acted < tick) and tick < self.left_at
 
 
 def hand_changes(run_dir: Path) -> list[Change]:
     """The changes of the final trajectory, in the order the world made them: those lost to a
     process's death left out, made at or after the tick the run rewound to (its checkpoint is
-    taken at a try's end, before the next try's start takes anyone in)."""
+    taken at a try's end, before the next try's start takes anyone in), and so the leaving of
+    an agent the checkpoint still held (a leave as that try ended, from a tick the agent did
+    not act in, came before it)."""
     changes: list[Change] = []
     for entry in Journal(run_dir / "journal.jsonl").read():
         kind = entry["event"]
         if kind == "died":
-            changes = [c for c in changes if c.tick < entry["rewound_to"]]
+            rewound = entry["rewound_to"]
+            changes = [_before(c, rewound) for c in changes if c.tick < rewound]
         elif kind == "expired":
             changes.append(Change(entry["agent"], entry["colour"], entry["tick"]))
         elif kind == "attached" and entry.get("by") == "hand" and not any(c.agent == entry["agent"] for c in changes):
@@ -96,9 +110,25 @@ def hand_changes(run_dir: Path) -> list[Change]:
             changes.append(Change(entry["agent"], entry["colour"], entry["tick"],
                                   LearnerSpec.from_dict(entry["learner"]), tables))
         elif kind in ("left", "detached") and entry.get("by") == "hand":
-            raise ReplayError(f"{run_dir}: agent {entry['agent']}, attached by hand, {kind} at tick {entry['tick']}: "
-                              "a replay reproduces agents attached by hand, not their leaving")
+            changes = [_gone(c, entry, run_dir) if c.agent == entry["agent"] else c for c in changes]
     return changes
+
+
+def _gone(change: Change, entry: dict, run_dir: Path) -> Change:
+    if "acted" not in entry:
+        raise ReplayError(f"{run_dir}: agent {change.agent}, attached by hand, {entry['event']} at tick "
+                          f"{entry['tick']}, and the journal does not say its last tick acted (a journal of an "
+                          "older igrl): this run cannot be replayed")
+    return replace(change, left_at=entry["tick"], acted=entry["acted"])
+
+
+def _before(change: Change, rewound: int) -> Change:
+    """The change as the run rewound to tick `rewound` has it: a leave the checkpoint did not see is lost."""
+    if change.left_at is None or change.left_at < rewound:
+        return change
+    if change.left_at == rewound and (change.acted is None or change.acted < rewound - 1):
+        return change  # out at the end of the try, before its checkpoint
+    return replace(change, left_at=None, acted=None)
 
 
 class ReplayRuntime(InProcessRuntime):
@@ -107,10 +137,21 @@ class ReplayRuntime(InProcessRuntime):
     def __init__(self, seeds, rules: Rules, changes: list[Change]) -> None:
         super().__init__(seeds, rules)
         self._changes = deque(changes)
+        self._going: list[Change] = []  # agents taken in that will leave
+
+    def _let_go(self) -> None:
+        """Agents taken in whose cells the world freed at this tick boundary go."""
+        if not self._going:
+            return
+        tick = self._core().tick
+        for change in [c for c in self._going if c.left_at <= tick]:
+            self._going.remove(change)
+            super().remove_agent(change.agent)
 
     def _take_in(self) -> None:
-        """The changes due now: those made at this tick whose ids come next (ahead of an agent
-        the orchestrator adds, or at the start of a try)."""
+        """The changes due now: agents out at this tick boundary, then those made at this tick
+        whose ids come next (ahead of an agent the orchestrator adds, or at the start of a try)."""
+        self._let_go()
         core = self._core()
         while self._changes and self._changes[0].agent == core.world.n_agents and self._changes[0].tick == core.tick:
             change = self._changes.popleft()
@@ -118,6 +159,13 @@ class ReplayRuntime(InProcessRuntime):
                 self.skip_agent(change.colour)
             else:
                 super().add_agent(change.colour, change.learner, change.tables, {"attached_by": "hand"})
+                if change.left_at is not None:
+                    self._going.append(change)
+
+    @property
+    def agents(self) -> dict[int, int]:
+        self._let_go()  # out as the try ended, before anything else was asked
+        return super().agents
 
     def add_agent(self, colour: int, learner: LearnerSpec, params: np.ndarray | None = None,
                   lineage: dict | None = None) -> int:
@@ -127,6 +175,19 @@ class ReplayRuntime(InProcessRuntime):
     def run_try(self, ticks: int, start: WorldMap | None, place: bool = True) -> np.ndarray:
         self._take_in()
         return super().run_try(ticks, start, place)
+
+    def tick_once(self, timings: dict[str, float] | None = None) -> np.ndarray:
+        if not self._going:
+            return super().tick_once(timings)
+        self._let_go()
+        tick = self._core().tick
+        everyone = self.steps
+        self.steps = {a: step for a, step in everyone.items()
+                      if not any(c.agent == a and c.silent_at(tick) for c in self._going)}
+        try:
+            return super().tick_once(timings)
+        finally:
+            self.steps = everyone
 
     def begin_try(self, start: WorldMap | None) -> None:
         """As the world service places a try: a map places the agents it has, the others go to

@@ -161,6 +161,8 @@ class ZenohRuntime:
                 continue
             ours = event.label in self._launched_lineage
             more: dict = {"reason": event.reason} if event.reason else {}
+            if event.kind in ("left", "detached"):
+                more["acted"] = event.acted  # its last tick acted: where a replay takes it out
             if event.kind == "attached":
                 more.update({"lineage": self._launched_lineage[event.label]} if ours else self._origin(event))
             self.journal.write(event.kind, agent=event.agent, colour=event.colour, tick=event.tick,

@@ -526,12 +526,14 @@ class Event(Message):
     tick: int
     reason: str = ""
     label: str = ""
+    acted: int | None = None
+    """`left` and `detached`: the last tick whose action the world took from the agent (None: none)."""
 
     @classmethod
     def read(cls, d):
         return cls(str_field(d, "kind", 32), int_field(d, "agent", 0, I63), int_field(d, "colour", 0, 1),
                    int_field(d, "tick", 0, I63),
-                   str_field(d, "reason", 1024), str_field(d, "label"))
+                   str_field(d, "reason", 1024), str_field(d, "label"), optional_int_field(d, "acted", 0, I63))
 
 
 @dataclass(slots=True)

@@ -37,6 +37,8 @@ class Agent:
     attached: bool = False
     ready: bool = False
     misses: int = 0
+    acted: int | None = None
+    """The last tick whose action the world took from it (what a replay needs of a leave)."""
     publisher: object = None
 
 

@@ -375,7 +375,7 @@ class WorldService:
                 self._missed(agent)
             else:
                 actions[:, agent_id] = action
-                agent.misses = 0
+                agent.misses, agent.acted = 0, tick
         fusions = core.resolve(actions)
         total = int(fusions.sum())
         self.fusions += total
@@ -420,7 +420,8 @@ class WorldService:
         self._metrics_at = now
 
     def _event(self, kind: str, agent: Agent, reason: str = "") -> None:
-        self._events.put(m.encode(m.Event(kind, agent.id, agent.colour, self.engine.tick, reason, agent.label)))
+        acted = agent.acted if kind in ("left", "detached") else None
+        self._events.put(m.encode(m.Event(kind, agent.id, agent.colour, self.engine.tick, reason, agent.label, acted)))
 
     # ------------------------------------------------------------ control
 

@@ -1,7 +1,8 @@
 """What `igrl replay` takes from a run's journal (orchestrator.replay.hand_changes): agents
 attached by hand with the tables they joined with and ids given up, in order; those that came
 in after the checkpoint a death rewound to are left out, as the rewound run lost them; an agent
-attached by hand that left makes the run one a replay refuses."""
+attached by hand that left carries when (and its last tick acted), unless a rewind lost the
+leave; a journal that does not say its last tick acted is refused."""
 
 from __future__ import annotations
 
@@ -41,11 +42,38 @@ def test_changes_in_order_and_those_lost_to_a_rewind_left_out(tmp_path):
     assert changes[0].tables.shape == (2, 256, 4)
 
 
-def test_an_agent_attached_by_hand_that_left_is_refused(tmp_path):
+def test_an_agent_attached_by_hand_that_left_carries_when(tmp_path):
+    journal = Journal(tmp_path / "journal.jsonl")
+    attached(journal, tmp_path, 1, 100)
+    attached(journal, tmp_path, 2, 100)
+    journal.write("left", agent=1, colour=1, tick=400, by="hand", label="l1", reason="its worker is gone", acted=398)
+    journal.write("detached", agent=2, colour=1, tick=500, by="hand", label="l2", reason="missed 3 deadlines in a row",
+                  acted=496)
+    one, two = hand_changes(tmp_path)
+    assert (one.agent, one.left_at, one.acted, two.agent, two.left_at, two.acted) == (1, 400, 398, 2, 500, 496)
+    assert [t for t in range(395, 402) if one.silent_at(t)] == [399]  # in the world without acting, then out
+    assert [t for t in range(490, 505) if two.silent_at(t)] == [497, 498, 499]
+
+
+def test_a_leave_the_rewind_lost_is_left_out_and_one_before_the_checkpoint_kept(tmp_path):
+    journal = Journal(tmp_path / "journal.jsonl")
+    for agent in (1, 2, 3, 4):
+        attached(journal, tmp_path, agent, 100)
+    leaves = {1: (150, 149), 2: (200, 199), 3: (200, 197), 4: (260, 259)}  # agent -> (tick, acted)
+    for agent, (tick, acted) in leaves.items():
+        journal.write("left", agent=agent, colour=1, tick=tick, by="hand", label=f"l{agent}", acted=acted)
+    journal.write("died", process="world", how="was killed by signal 9", rewound_to=200)
+    changes = {c.agent: c.left_at for c in hand_changes(tmp_path)}
+    # before the checkpoint; at it but after the try ended (it acted in the try's last tick: the
+    # checkpoint held it); as the try ended (the checkpoint did not hold it); after it
+    assert changes == {1: 150, 2: None, 3: 200, 4: None}
+
+
+def test_a_leave_without_its_last_tick_acted_is_refused(tmp_path):
     journal = Journal(tmp_path / "journal.jsonl")
     attached(journal, tmp_path, 1, 100)
     journal.write("left", agent=1, colour=1, tick=400, by="hand", label="l1", reason="its worker is gone")
-    with pytest.raises(ReplayError, match="left at tick 400"):
+    with pytest.raises(ReplayError, match="left at tick 400, and the journal does not say its last tick acted"):
         hand_changes(tmp_path)
 
 

@@ -24,6 +24,7 @@ EXAMPLES = [
     m.Policy(3, {"name": "olpomdp", "config": {}}, [2, 256, 4], b"\0" * 16384, 99, {}),
     m.Control("try", {"ticks": 5, "map": None}), m.Done("try", {"fusions": b"\0" * 8}), m.Failed("no"),
     m.Metrics(5, 2, 1000.0, 2, {"garbage": 1}, 0, None), m.Event("attached", 3, 1, 5, "", "w1"),
+    m.Event("left", 3, 1, 9, "its worker is gone", "w1", 7),
     m.View(5, "...\n.Y.\n...\n"), m.Rejoin(["--run", "main", "--colour", "blue"]),
 ]
 

@@ -1,13 +1,17 @@
 """`igrl replay` of a run that an agent joined by hand (`igrl attach --copy-from`, at whatever tick
-it got in) ends with the run's parameters bit for bit, in-process; the hand agent changed the
-run (without it the same command learns other parameters); a folder that is not a run's, or a
-journal that does not fit its run, is refused with one line."""
+it got in), and of one it left again (killed in the middle of a try), ends with the run's
+parameters bit for bit, in-process; the hand agent changed the run (without it the same command
+learns other parameters); a folder that is not a run's, or a journal that does not fit its run,
+is refused with one line."""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +19,7 @@ import pytest
 
 from agent_worker import params
 from orchestrator.journal import Journal
+from protocol.session import free_loopback_endpoint
 from tests.runtime.conftest import run_with_an_attach
 
 IGRL = str(Path(sys.executable).with_name("igrl"))
@@ -68,6 +73,68 @@ def test_replay_of_a_run_an_agent_joined_by_hand_ends_with_its_parameters(tmp_pa
     journal.write_text("".join(json.dumps(e) + "\n" for e in entries))
     refused = igrl("replay", str(run_dir), "--out", str(tmp_path / "other.npz"))
     assert refused.returncode == 2 and "never reached" in refused.stderr and "\n" not in refused.stderr.strip()
+
+
+@pytest.mark.parametrize("how", ["killed", "stopped"])
+def test_replay_of_a_run_a_hand_agent_left_in_the_middle_of_a_try_ends_with_its_parameters(tmp_path, how):
+    """Killed, the hand agent leaves (its worker gone); stopped (SIGSTOP), it misses three
+    deadlines in a row, standing in the world without acting, and is detached."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text(CURRICULUM.replace("tries=250", "tries=120"))
+    out, endpoint = tmp_path / "run.npz", free_loopback_endpoint()
+    run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), "--seed", "6", "--batch", "2", "--out",
+                            str(out), "--run-id", "left", "--listen", endpoint, "--deadline", "0.5"],
+                           stderr=subprocess.PIPE, text=True)
+    attach = None
+    journal = Journal(tmp_path / "run.npz.run" / "journal.jsonl")
+
+    def hand(*events: str) -> list[dict]:
+        return [e for e in journal.read() if e["event"] in events and e.get("by") == "hand"]
+
+    try:
+        for line in run.stderr:
+            if "attach more agents" in line:
+                break
+        attach = subprocess.Popen([IGRL, "attach", "left", "--connect", endpoint, "--secret-file",
+                                   f"{out}.run/secret", "--colour", "yellow", "--copy-from", "1"],
+                                  stderr=subprocess.DEVNULL)
+        due = time.monotonic() + 60
+        while not hand("attached"):
+            assert time.monotonic() < due and run.poll() is None, "the hand agent never attached"
+            time.sleep(0.05)
+        time.sleep(1.0)  # it plays a while: hundreds of ticks
+        os.kill(attach.pid, signal.SIGKILL if how == "killed" else signal.SIGSTOP)
+        while how == "stopped" and not hand("detached"):
+            assert time.monotonic() < due and run.poll() is None, "the stopped hand agent was never detached"
+            time.sleep(0.05)
+        os.kill(attach.pid, signal.SIGKILL)
+        attach.wait()
+        rest = run.stderr.read()
+        assert run.wait(240) == 0, rest
+    finally:
+        for process in (attach, run):
+            if process is not None and process.poll() is None:
+                process.kill()
+                process.wait()
+        run.stderr.close()
+    (joined,), (left,) = hand("attached"), hand("left", "detached")
+    assert left["agent"] == joined["agent"] and joined["tick"] < left["acted"] < left["tick"]
+    if how == "killed":
+        assert (left["event"], left["reason"]) == ("left", "its worker is gone")
+    else:  # three ticks in the world without acting, then out
+        assert (left["event"], left["reason"], left["tick"] - left["acted"]) == \
+            ("detached", "missed 3 deadlines in a row", 4)
+    assert left["agent"] not in [a["id"] for a in params.load(out).meta["agents"]]
+
+    replayed = igrl("replay", str(tmp_path / "run.npz.run"))
+    assert replayed.returncode == 0, replayed.stdout + replayed.stderr
+    assert "the same parameters as" in replayed.stdout and "bit for bit" in replayed.stdout
+
+    # without its leave, the replay keeps the hand agent to the end: other parameters
+    kept = [line for line in journal.path.read_text().splitlines() if json.loads(line)["event"] != left["event"]]
+    journal.path.write_text("".join(line + "\n" for line in kept))
+    stayed = igrl("replay", str(tmp_path / "run.npz.run"), "--out", str(tmp_path / "stayed.npz"))
+    assert stayed.returncode == 1 and "NOT the parameters of" in stayed.stdout
 
 
 def test_replay_refuses_a_folder_that_is_not_a_runs(tmp_path):
