@@ -51,10 +51,18 @@ def test_the_shipped_auto_curriculum_reads_and_writes_back():
     ({"width": 8, "height": 8, "walks": 2}, "unknown key(s) walks"),
     ({"width": 8, "height": 8, "low": 0.9, "high": 0.5}, "is above 'high'"),
     ({"width": 8, "height": 8, "walk": 0}, "must be a positive integer"),
+    ({"width": 3, "height": 8}, "auto grid 3x8; a start next to a fusion needs at least 4x3"),
+    ({"width": 4, "height": 2}, "auto grid 4x2"),
 ])
 def test_bad_auto_tables_are_refused_by_name(table, message):
     with pytest.raises(CurriculumError, match=message.replace("(", r"\(").replace(")", r"\)")):
         parse_curriculum({"experiment": [{"ticks": 20, "tries": 4, "auto": table, "agents": 2, "cubes": 2}]}, "f")
+
+
+def test_the_smallest_auto_grid_is_4x3():
+    experiment = {"ticks": 20, "tries": 4, "auto": {"width": 4, "height": 3}, "agents": 2, "cubes": 2}
+    (auto,) = parse_curriculum({"experiment": [experiment]}, "f").experiments
+    assert (auto.auto.width, auto.auto.height) == (4, 3)
 
 
 def test_an_auto_experiment_needs_a_cube_and_an_agent_of_each_colour():

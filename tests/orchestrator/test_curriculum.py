@@ -48,6 +48,13 @@ def test_errors_name_the_place(tmp_path, text, message):
     assert str(path) in str(error.value)
 
 
+def test_errors_name_the_line_of_the_experiment_header(tmp_path):
+    path = write(tmp_path, "# a comment\n\n[[experiment]]\nticks=3\ntries=1\nrandom={width=5,height=5}\n"
+                           "agents=2\ncubes=2\n[[experiment]]\nticks=0\ntries=1\nrandom={width=5,height=5}\n")
+    with pytest.raises(CurriculumError, match=f"^{path}:9: experiment 2: 'ticks' must be a positive"):
+        load_curriculum(path)
+
+
 def test_random_only_curricula_need_a_roster(tmp_path):
     path = write(tmp_path, "[[experiment]]\nticks=3\ntries=2\nrandom={width=5,height=5}\n")
     with pytest.raises(CurriculumError, match="number of agents and cubes"):

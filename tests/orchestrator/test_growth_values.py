@@ -14,6 +14,7 @@ import numpy as np
 
 from agent_worker import params
 from orchestrator.inprocess import InProcessRuntime
+from orchestrator.replay import Change, ReplayRuntime
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from protocol.seeds import world_seeds
 from tests.orchestrator import growth_watch as gw
@@ -35,6 +36,18 @@ def test_in_process_a_grown_agent_starts_from_its_sources_table_at_the_growth() 
     gw.assert_grown_by_the_rule(watched, result, growths=2)
     assert all(gw.learned_since_start(watched, agent) for agent in range(4))  # the tick of the copy matters
     assert np.array_equal(result.tables.theta, train_in_process(config).tables.theta)  # watching changed nothing
+
+
+def test_an_agent_the_world_took_in_by_itself_is_saved_as_attached_by_hand() -> None:
+    """docs/runtime.md: the run's tables hold every agent present at the end, with its lineage;
+    one the orchestrator did not add (attached by hand; here taken in at tick 0, ahead of the
+    run's first agent) has the lineage `{"attached_by": "hand"}`, the others where theirs came from."""
+    config = RunConfig(gw.growing(tenth=False), seed=3, batch=2, window=60)
+    hand = Change(0, 1, 0, config.learner, np.full((2, 256, 4), 0.5))
+    result = run_curriculum(config, ReplayRuntime(world_seeds(config.seed, config.batch), config.rules, [hand]))
+    agents = result.tables.meta["agents"]
+    assert (agents[0]["id"], agents[0]["colour"], agents[0]["lineage"]) == (0, 1, {"attached_by": "hand"})
+    assert all(a["lineage"] != {"attached_by": "hand"} for a in agents[1:]) and len(agents) > 4
 
 
 def test_in_process_start_gives_each_agent_its_colours_table_by_rank() -> None:

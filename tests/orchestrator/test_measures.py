@@ -80,6 +80,10 @@ def test_evaluate_groups_series_by_learned_replica_and_clips_at_zero(tmp_path):
     half = 3.18244631 * np.std([1000, 0, 1000, 0], ddof=1) / 2
     assert out["replicas"] == 4 and out["efficiency"]["n"] == 4 and out["efficiency"]["mean"] == 500.0
     assert np.allclose(out["efficiency"]["ci95"], [0.0, 500.0 + half])
+    # More replicas than series: each series its own replica, and no more replicas than series are told.
+    out = igrl_json("evaluate", "--params", tmp_path / "four.npz", "--width", 4, "--height", 3, "--agents", 10,
+                    "--cubes", 2, "--series", 2, "--ticks", 25, "--any-colour-fusion")
+    assert (out["series"], out["replicas"], out["efficiency"]["n"]) == (2, 2, 2)
 
 
 def test_replicas_play_different_world_seeds_and_one_can_be_rerun_alone(tmp_path):

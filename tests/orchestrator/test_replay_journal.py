@@ -69,6 +69,19 @@ def test_a_leave_the_rewind_lost_is_left_out_and_one_before_the_checkpoint_kept(
     assert changes == {1: 150, 2: None, 3: 200, 4: None}
 
 
+def test_the_orchestrators_own_agents_leaving_is_the_curriculums_not_a_change(tmp_path):
+    """A curriculum whose group shrinks: the orchestrator removes agents itself (a replay's
+    curriculum does the same), so their leaving is no change of the journal's to replay."""
+    journal = Journal(tmp_path / "journal.jsonl")
+    attached(journal, tmp_path, 1, 100)
+    journal.write("detached", agent=0, colour=0, tick=300, by="orchestrator", label="r-0",
+                  reason="removed by the orchestrator")
+    journal.write("detached", agent=2, colour=0, tick=300, by="orchestrator", label="r-2",
+                  reason="removed by the orchestrator")
+    (hand,) = hand_changes(tmp_path)
+    assert (hand.agent, hand.left_at) == (1, None)
+
+
 def test_a_leave_without_its_last_tick_acted_is_refused(tmp_path):
     journal = Journal(tmp_path / "journal.jsonl")
     attached(journal, tmp_path, 1, 100)

@@ -83,6 +83,15 @@ def test_shares_merged_equal_one_run(one_process, tmp_path):
     mixed = igrl("experiment", "merge", *shares, other, "--out", tmp_path / "mixed", check=False)
     assert mixed.returncode == 2 and "other settings" in mixed.stderr
 
+    # A unit held by two folders with other numbers (other code, another backend) is refused.
+    lines = (shares[0] / "units.jsonl").read_text().splitlines()
+    entry = json.loads(lines[1])
+    entry["piece"] = {**entry["piece"], "tampered": True}
+    (tmp_path / "again").mkdir()
+    (tmp_path / "again" / "units.jsonl").write_text("\n".join([lines[0], json.dumps(entry)]) + "\n")
+    differing = igrl("experiment", "merge", *shares, tmp_path / "again", "--out", tmp_path / "differing", check=False)
+    assert differing.returncode == 2 and f"unit {entry['key']} differs between the folders" in differing.stderr
+
 
 def test_every_unit_falls_in_exactly_one_share_and_shares_weigh_alike():
     settings = ExperimentConfig("table2", (1, 2, 3, 4)).settings()

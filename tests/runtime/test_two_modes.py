@@ -21,6 +21,7 @@ from orchestrator.journal import Journal
 from orchestrator.runtime import in_process
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
+from protocol.seeds import world_seeds
 from protocol.session import free_loopback_endpoint
 from tests.runtime.conftest import run_with_an_attach
 from world_service.maps import parse_map
@@ -144,14 +145,14 @@ def test_igrl_run_and_igrl_train_write_the_same_parameters(tmp_path):
     curriculum.write_text("[[experiment]]\nticks=6\ntries=40\nmap='''\n......\n.YybB.\n......\n'''\n"
                           "[[experiment]]\nticks=50\ntries=4\nrandom={width=8,height=8}\nagents=4\ncubes=2\n")
     igrl = Path(sys.executable).with_name("igrl")
-    common = ["--curriculum", str(curriculum), "--seed", "5", "--quiet", "--batch", "3"]
+    common = ["--curriculum", str(curriculum), "--seed", "5", "--quiet", "--batch", "3", "--world", "2"]
     subprocess.run([str(igrl), "train", *common, "--out", str(tmp_path / "train.npz")], check=True)
     subprocess.run([str(igrl), "run", *common, "--out", str(tmp_path / "run.npz"), "--run-id", "cli",
                     "--listen", free_loopback_endpoint()], check=True, capture_output=True)
     a, b = params.load(tmp_path / "train.npz"), params.load(tmp_path / "run.npz")
     assert a.theta.shape == (3, 4, 256, 4) and np.array_equal(a.theta, b.theta)
     assert not np.array_equal(a.theta[0], a.theta[1])  # three worlds, three trajectories
-    assert a.meta["world_seeds"] == b.meta["world_seeds"]
+    assert a.meta["world_seeds"] == b.meta["world_seeds"] == world_seeds(5, 3, 2).tolist()  # worlds 2, 3 and 4
     assert sorted(p.name for p in (tmp_path / "run.npz.run" / "agents").iterdir()) == [
         f"agent-{i}.npz" for i in range(4)]
 
