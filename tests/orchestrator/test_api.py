@@ -109,6 +109,23 @@ def test_evaluate_a_baseline_as_igrl_evaluate_does(baseline):
     assert measured.policy == baseline
 
 
+def test_the_baselines_play_their_own_policies():
+    """Uniform random agents on 10x10 with 2 agents and 2 cubes almost never fuse (docs/results.md:
+    0.05 per 1000 ticks); the hand-written policy fuses every few hundred ticks."""
+    def measured(baseline: str) -> float:
+        return api.evaluate(api.EvaluateConfig(baseline=baseline, agents=2, cubes=2, series=6, ticks=500,
+                                               seed=3)).efficiency.mean
+
+    assert measured("random") < 2.0 < 10.0 < measured("heuristic")
+
+
+def test_run_without_out_is_refused_before_any_process_starts(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(api.UsageError, match="--out: a run over processes writes its parameters and checkpoints"):
+        api.run(api.TrainConfig(ticks=200, try_ticks=100))
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_evaluate_takes_tables_in_memory_as_their_file(tmp_path):
     trained = api.train(api.TrainConfig(ticks=200, try_ticks=100, width=5, height=5, batch=2))
     api.save_params(tmp_path / "new" / "p.npz", trained.tables)  # its folder made

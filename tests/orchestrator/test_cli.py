@@ -92,6 +92,15 @@ def test_train_then_evaluate(tmp_path):
     assert [e["ticks"] for e in out["experiments"]] == [120, 200]
 
 
+def test_without_window_a_run_shorter_than_1000_ticks_measures_over_its_whole_length(tmp_path):
+    out = json.loads(igrl("train", "--ticks", 300, "--try-ticks", 100, "--size", 5, "--batch", 2, "--out",
+                          tmp_path / "p.npz", "--json").stdout)
+    assert out["curve"]["window"] == 300 and out["curve"]["ticks"] == [300]
+    longer = json.loads(igrl("train", "--ticks", 3000, "--try-ticks", 100, "--size", 5, "--batch", 2, "--out",
+                             tmp_path / "p.npz", "--json").stdout)
+    assert longer["curve"]["window"] == 1000 and longer["curve"]["ticks"] == [1000, 2000, 3000]
+
+
 def test_evaluate_refuses_a_bad_parameter_file(tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"garbage")

@@ -78,6 +78,11 @@ def test_shares_merged_equal_one_run(one_process, tmp_path):
 
     missing = igrl("experiment", "merge", *shares[:2], "--out", tmp_path / "partial", check=False)
     assert missing.returncode == 2 and "is a share missing" in missing.stderr
+    (tmp_path / "short").mkdir()  # the last share without its last unit: one unit in none of the folders
+    lines = (shares[2] / "units.jsonl").read_text().splitlines()
+    (tmp_path / "short" / "units.jsonl").write_text("\n".join(lines[:-1]) + "\n")
+    one_short = igrl("experiment", "merge", *shares[:2], tmp_path / "short", "--out", tmp_path / "one", check=False)
+    assert one_short.returncode == 2 and "merge: 1 units are in none of the folders" in one_short.stderr
     other = tmp_path / "other"
     igrl("experiment", "table2", "--quick", "--seeds", "1", "--shard", "1/3", "--out", other)
     mixed = igrl("experiment", "merge", *shares, other, "--out", tmp_path / "mixed", check=False)
@@ -91,6 +96,12 @@ def test_shares_merged_equal_one_run(one_process, tmp_path):
     (tmp_path / "again" / "units.jsonl").write_text("\n".join([lines[0], json.dumps(entry)]) + "\n")
     differing = igrl("experiment", "merge", *shares, tmp_path / "again", "--out", tmp_path / "differing", check=False)
     assert differing.returncode == 2 and f"unit {entry['key']} differs between the folders" in differing.stderr
+
+
+def test_a_shares_default_folder_names_its_share_and_the_count():
+    share = ExperimentConfig("table2", (1,), quick=True, share=Share(2, 5))
+    assert share.folder() == Path("runs/experiments/table2-quick-share-2-of-5")
+    assert ExperimentConfig("fig2", (1,)).folder() == Path("runs/experiments/fig2")
 
 
 def test_every_unit_falls_in_exactly_one_share_and_shares_weigh_alike():
