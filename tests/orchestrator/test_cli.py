@@ -3,9 +3,14 @@
 import json
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from agent_worker import params as params_file
+from orchestrator import api
 
 IGRL = Path(sys.executable).with_name("igrl")
 
@@ -99,6 +104,29 @@ def test_without_window_a_run_shorter_than_1000_ticks_measures_over_its_whole_le
     longer = json.loads(igrl("train", "--ticks", 3000, "--try-ticks", 100, "--size", 5, "--batch", 2, "--out",
                              tmp_path / "p.npz", "--json").stdout)
     assert longer["curve"]["window"] == 1000 and longer["curve"]["ticks"] == [1000, 2000, 3000]
+
+
+def test_an_unfinished_checkpoint_is_continued_into_its_own_out_and_kept_from_any_other_run(tmp_path):
+    """docs/cli.md: --out holding an unfinished run's checkpoint is refused, unless the run is that
+    one's continuation (--resume OUT); the learner's --alpha and --beta reach it as given."""
+    stop = threading.Event()
+
+    class StopAfterFirstTry(api.Reporter):
+        def progress(self, tick, curve, agents):
+            stop.set()
+
+    out = tmp_path / "p.npz"
+    options = ["--ticks", 400, "--try-ticks", 100, "--size", 5, "--batch", 2, "--alpha", 0.25, "--beta", 0.7]
+    job = api.TrainConfig(ticks=400, try_ticks=100, width=5, height=5, batch=2, alpha=0.25, beta=0.7, out=out)
+    assert not api.train(job, stop=stop, reporter=StopAfterFirstTry()).complete
+    refused = igrl("train", *options, "--out", out, check=False)
+    assert refused.returncode == 2 and "holds the checkpoint of an unfinished run (tick 100)" in refused.stderr
+    igrl("train", *options, "--resume", out, "--out", out, "--quiet")
+    finished = params_file.load(out)
+    assert finished.meta["complete"] is True and finished.meta["ticks"] == 400
+    assert finished.meta["learner"] == {"name": "olpomdp", "config": {"alpha": 0.25, "beta": 0.7}}
+    igrl("train", *options, "--out", tmp_path / "straight.npz", "--quiet")
+    assert np.array_equal(params_file.load(tmp_path / "straight.npz").theta, finished.theta)
 
 
 def test_evaluate_refuses_a_bad_parameter_file(tmp_path):
