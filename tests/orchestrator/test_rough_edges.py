@@ -101,3 +101,52 @@ def test_attach_and_watch_take_the_run_as_run_or_as_the_word_after_them():
     assert refused.returncode == 2 and "the run's id is required: RUN, or --run RUN" in refused.stderr
     refused = igrl("watch", "a", "--run", "b", "--once", check=False)
     assert refused.returncode == 2 and "two run ids" in refused.stderr
+
+
+def test_step_plays_world_0_of_the_run_seed():
+    """docs/cli.md: `igrl step --seed S` plays world 0 of run seed S, as world 0 of `igrl train
+    --seed S` would: the fusion's cubes reappear where that world's draws put them."""
+    import numpy as np
+
+    from world_service.engine import CubeWorld
+    from world_service.maps import parse_map, render_map
+
+    text = "......\n.YybB.\n......\n"
+    for seed in (5, 6):
+        out = igrl_json("step", "-", "--actions", "E,W", "--seed", seed, stdin=text)
+        world = CubeWorld.from_map(parse_map(text), [world_seed(seed)])
+        world.step(np.array([[1, 3]]))  # E, W
+        assert out["world_seed"] == world_seed(seed) != seed
+        assert out["fusions"] == 1 and out["map"] == render_map(world.snapshot())
+
+
+def test_a_run_whose_world_cannot_start_ends_with_status_1_and_the_worlds_error(tmp_path):
+    """A failure of a run's machinery (a process that exits, does not answer) is status 1, not a
+    usage error's 2; the line shows what the process said."""
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        proc = igrl("run", *TINY, "--out", tmp_path / "p.npz", "--listen", f"tcp/127.0.0.1:{port}", "--quiet",
+                    check=False)
+    assert proc.returncode == 1 and proc.stderr.startswith("igrl run: error: the world service exited (status 2)")
+    assert "Address already in use" in proc.stderr and "Traceback" not in proc.stderr
+
+
+class Stream:
+    def __init__(self, tty: bool) -> None:
+        self.tty = tty
+
+    def isatty(self) -> bool:
+        return self.tty
+
+
+def test_the_grid_is_coloured_on_a_terminal_unless_no_color_is_set():
+    from orchestrator.commands.services import wants_colour
+
+    assert wants_colour("auto", Stream(True), {}) and not wants_colour("auto", Stream(False), {})
+    assert not wants_colour("auto", Stream(True), {"NO_COLOR": "1"})  # https://no-color.org
+    assert wants_colour("auto", Stream(True), {"NO_COLOR": ""})  # set but empty: not set
+    assert wants_colour("always", Stream(False), {"NO_COLOR": "1"}) and not wants_colour("never", Stream(True), {})

@@ -76,12 +76,16 @@ def test_policy_set_then_policy_get_returns_exactly_what_was_set(procs, session,
     """docs/protocol.md, "Policies": `policy_set` of B tables replaces one per world, of one
     table with a `world` that world's only, of one table without `world` every world's; a
     `policy_get` then returns exactly those tables (float64, bit for bit) and the lineage set;
-    a k that is neither 1 nor B is refused and changes nothing; the checkpoint holds the last."""
+    a k that is neither 1 nor B, or several tables for one world, is refused and changes nothing;
+    the checkpoint holds the last; `origin` still returns the tables the agent joined with."""
     run, batch = "setget", 3
     start_world(procs, run, endpoint, "--batch", str(batch))
     watcher = Watcher(session, run)
     watcher.wait_world()
-    worker = start_worker(procs, run, endpoint, "blue", "w", "--checkpoint", str(tmp_path / "w.npz"))
+    joined_with = np.random.default_rng(3).normal(size=(batch, 256, 4))
+    params.save(tmp_path / "start.npz", params.PolicyTables(joined_with[:, None], [1]))
+    worker = start_worker(procs, run, endpoint, "blue", "w", "--checkpoint", str(tmp_path / "w.npz"),
+                          "--params", str(tmp_path / "start.npz"))
     agent = watcher.event("attached").agent
     key = Keys(run).policy(agent)
 
@@ -115,6 +119,11 @@ def test_policy_set_then_policy_get_returns_exactly_what_was_set(procs, session,
 
     refused = request(m.PolicySet([2, 256, 4], m.policy_bytes(rng.normal(size=(2, 256, 4))), {}))
     assert isinstance(refused, m.Failed) and np.array_equal(get().tables(), tables)
+    several = request(m.PolicySet([batch, 256, 4], m.policy_bytes(rng.normal(size=(batch, 256, 4))), {}, 1))
+    assert isinstance(several, m.Failed) and "one table for world 1" in several.reason
+    assert np.array_equal(get().tables(), tables)
+    origin = request(m.PolicyGet(None, origin=True))
+    assert isinstance(origin, m.Policy) and np.array_equal(origin.tables(), joined_with)
 
     every = rng.normal(size=(1, 256, 4))
     assert isinstance(request(m.PolicySet([1, 256, 4], m.policy_bytes(every), {"all": True})), m.Done)
