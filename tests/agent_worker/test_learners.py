@@ -228,3 +228,21 @@ def test_olpomdp_by_name_takes_the_tuned_step_size_and_trace_decay():
     assert (default.alpha, default.beta) == (DEFAULT_ALPHA, DEFAULT_BETA) == (0.15, 0.85)
     chosen = make_learner(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.5}), 1, [1], 0)
     assert (chosen.alpha, chosen.beta) == (0.3, 0.5)
+
+
+def test_q_learning_drops_the_last_transition_of_a_try_when_the_next_begins():
+    """agent_worker/qlearning.py: the update of (s_t, a_t) waits for s_{t+1}; a try that starts
+    first drops it (the next state belongs to another situation)."""
+    seeds = np.array([2], dtype=np.uint64)
+    across, within = (make_learner(LearnerSpec("qlearning"), 1, seeds, 0) for _ in range(2))
+    for learner in (across, within):
+        learner.begin_try(0)
+        (action,) = learner.act(np.array([5]), 0)
+        learner.observe(np.array([1.0]))
+    across.begin_try(1)
+    for learner in (across, within):
+        learner.act(np.array([7]), 1)
+    assert not across.get_params().any()
+    expected = np.zeros((1, 256, 4))
+    expected[0, 5, action] = 0.1  # alpha * (r + gamma * max Q(s') - Q(s, a)), every Q zero
+    assert np.array_equal(within.get_params(), expected)

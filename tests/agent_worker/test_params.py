@@ -1,9 +1,13 @@
 """Parameter files: round trip, atomic save, clear errors, copying to a larger roster."""
 
+import argparse
+import os
+
 import numpy as np
 import pytest
 
-from agent_worker.params import ParamsFileError, PolicyTables, load, save
+from agent_worker import command
+from agent_worker.params import ParamsFileError, PolicyTables, load, save, write_atomically
 
 
 def tables(replicas=2, agents=2):
@@ -92,3 +96,32 @@ def test_a_worker_starts_from_the_files_first_agent_of_its_colour_in_every_repli
         assert lineage == {"parent_file": str(tmp_path / "p.npz"), "parent_agent": agent, "parent_replica": "all"}
     chosen, lineage = starting_params(str(tmp_path / "p.npz"), 1, agent=2, replica=1)
     assert np.array_equal(chosen, theta[1:2, 2]) and (lineage["parent_agent"], lineage["parent_replica"]) == (2, 1)
+
+
+def test_a_worker_starts_from_the_agent_and_replica_it_is_given(tmp_path):
+    """`--params-agent` picks the file's agent, `--params-replica` the replica every world takes."""
+    theta = np.arange(3 * 3 * 256 * 4, dtype=np.float64).reshape(3, 3, 256, 4)
+    save(tmp_path / "p.npz", PolicyTables(theta, [1, 1, 1]))
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    config = command.config_from(parser.parse_args(["--colour", "blue", "--params", str(tmp_path / "p.npz"),
+                                                    "--params-agent", "2", "--params-replica", "1"]))
+    assert np.array_equal(config.params, theta[1:2, 2])
+    assert (config.lineage["parent_agent"], config.lineage["parent_replica"]) == (2, 1)
+    every = command.config_from(parser.parse_args(["--colour", "blue", "--params", str(tmp_path / "p.npz"),
+                                                   "--params-agent", "1"]))
+    assert np.array_equal(every.params, theta[:, 1]) and every.lineage["parent_replica"] == "all"
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_outputs_follow_the_umask(tmp_path, umask):
+    """Written atomically through mkstemp (which makes 0600), an output is as readable as any
+    other file the user writes."""
+    previous = os.umask(umask)
+    try:
+        write_atomically(tmp_path / "a.json", "{}\n")
+        save(tmp_path / "p.npz", PolicyTables(np.zeros((1, 1, 256, 4)), [0]))
+    finally:
+        os.umask(previous)
+    for name in ("a.json", "p.npz"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask

@@ -84,3 +84,17 @@ def test_a_learner_that_wants_observations_of_another_kind_is_refused():
     learner.observation = "pixels"
     with pytest.raises(ValueError, match="wants 'pixels' observations; expected 'reduced' or 'raw'"):
         AgentStep(learner)
+
+
+def test_a_reward_is_observed_once_however_often_it_is_handed_over():
+    """A flush's reward-only tick, then the next tick, hand the same reward over twice: the step
+    observes it once (the world's `owed` does the same on its side)."""
+    seeds = np.array([3], dtype=np.uint64)
+    once, twice = (AgentStep(make_learner(LearnerSpec("olpomdp"), 1, seeds, 0)) for _ in range(2))
+    for step in (once, twice):
+        step(np.array([100]), np.zeros(1), True, 0)
+    once.finish(np.array([5.0]))
+    twice.finish(np.array([5.0]))
+    twice.finish(np.array([5.0]))
+    assert np.abs(once.learner.get_params()).sum() > 0
+    assert np.array_equal(once.learner.get_params(), twice.learner.get_params())

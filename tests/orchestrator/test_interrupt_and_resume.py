@@ -185,20 +185,6 @@ def test_an_interrupt_with_a_full_disk_saves_elsewhere(tmp_path, monkeypatch, ca
     assert fallback.parent == tmp_path and load(fallback).meta["complete"] is False
 
 
-@pytest.mark.parametrize("umask", [0o022, 0o077])
-def test_outputs_follow_the_umask(tmp_path, umask):
-    import os
-
-    previous = os.umask(umask)
-    try:
-        params.write_atomically(tmp_path / "a.json", "{}\n")
-        params.save(tmp_path / "p.npz", params.PolicyTables(np.zeros((1, 1, 256, 4)), [0]))
-    finally:
-        os.umask(previous)
-    for name in ("a.json", "p.npz"):
-        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask
-
-
 def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
     out = tmp_path / "p.npz"
     cmd = [str(IGRL), "train", "--ticks", "200000", "--try-ticks", "20000", "--size", "5", "--batch", "4",

@@ -231,3 +231,28 @@ def test_remove_and_shutdown_stop_agents_with_the_reason(procs, session, endpoin
     yellow.gone()  # it goes, as a worker would: the world need not wait for it
     assert service.process.wait(20) == 0
     assert not token_present(session, watcher.keys.world_alive, 1.0)
+
+
+def test_metrics_count_efficiency_per_world(procs, session, endpoint):
+    """docs/protocol.md, `metrics`: `fusions` counts every world's, `efficiency` is fusions per
+    1000 ticks *and world*: over two worlds, one push that fuses in both is 2 fusions, and an
+    efficiency of 1000 * 2 / 2 ticks / 2 worlds = 500."""
+    watcher = world(procs, session, endpoint, "metrics", "--batch", "2")
+    metrics = session.declare_subscriber(watcher.keys.metrics)
+    yellow, blue = HandAgent(session, watcher, 0, batch=2), HandAgent(session, watcher, 1, batch=2)
+    watcher.control("configure", width=6, height=3, cubes=[0, 1])
+    played = asked(session, watcher, "try", ticks=2, map=ONE_PUSH)
+    for push in (True, False):  # the push, then a tick of moves away
+        y, b = yellow.next(), blue.next()
+        yellow.answer(y, EAST if push else NORTH)
+        blue.answer(b, WEST if push else NORTH)
+    assert np.frombuffer(played()["fusions"], "<u4").tolist() == [1, 1, 0, 0]
+    due = time.monotonic() + 10
+    while time.monotonic() < due:
+        sample = metrics.try_recv()
+        published = None if sample is None else m.decode(sample.payload.to_bytes(), m.Metrics)
+        if published is not None and published.tick == 2:
+            assert (published.fusions, published.efficiency) == (2, 500.0)
+            return
+        time.sleep(0.02)
+    raise AssertionError("no metrics after the try")
