@@ -256,3 +256,26 @@ def test_metrics_count_efficiency_per_world(procs, session, endpoint):
             return
         time.sleep(0.02)
     raise AssertionError("no metrics after the try")
+
+
+def test_configure_sets_the_clock_and_view_goes_on_unless_told_off(procs, session, endpoint):
+    """docs/protocol.md, control: `configure`'s `tick` sets the world's clock (a resumed run goes
+    on from its checkpoint's tick: draws are keyed by tick), and the coming tick is numbered by
+    it; `view` with no `on` switches the view on."""
+    watcher = world(procs, session, endpoint, "clock")
+    views = session.declare_subscriber(watcher.keys.view)
+    yellow, blue = HandAgent(session, watcher, 0), HandAgent(session, watcher, 1)
+    assert watcher.control("configure", width=6, height=3, cubes=[0, 1], tick=500) == {"tick": 500}
+    assert watcher.control("view") == {"on": True}
+    played = asked(session, watcher, "try", ticks=1, map=ONE_PUSH)
+    y, b = yellow.next(), blue.next()
+    assert (y.tick, b.tick) == (500, 500)
+    yellow.answer(y, EAST)
+    blue.answer(b, WEST)
+    assert played()["tick"] == 501
+    due = time.monotonic() + 10
+    while (sample := views.try_recv()) is None:
+        assert time.monotonic() < due, "no view while the view is on"
+        time.sleep(0.02)
+    assert m.decode(sample.payload.to_bytes(), m.View).tick == 501
+    assert watcher.control("view", on=False) == {"on": False}
