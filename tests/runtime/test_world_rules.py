@@ -279,3 +279,18 @@ def test_configure_sets_the_clock_and_view_goes_on_unless_told_off(procs, sessio
         time.sleep(0.02)
     assert m.decode(sample.payload.to_bytes(), m.View).tick == 501
     assert watcher.control("view", on=False) == {"on": False}
+
+
+@pytest.mark.parametrize("option, both", [((), True), (("--any-colour-fusion",), False)])
+def test_a_fusion_needs_both_agent_colours_unless_told_otherwise(procs, session, endpoint, option, both):
+    """docs/cli.md, `igrl world`: by default a fusion needs a yellow and a blue agent pushing;
+    `--any-colour-fusion` lets two agents of one colour fuse a pair. Two yellow agents push
+    the pair together: a fusion only with the option; the welcome says the rule."""
+    watcher = world(procs, session, endpoint, "colours", *option)
+    first, second = HandAgent(session, watcher, 0), HandAgent(session, watcher, 0)
+    assert first.welcome.rules["fusion_needs_both_agent_colours"] is both
+    watcher.control("configure", width=6, height=3, cubes=[0, 1])
+    played = asked(session, watcher, "try", ticks=1, map=ONE_PUSH.replace("B", "Y"))
+    first.answer(first.next(), EAST)
+    second.answer(second.next(), WEST)
+    assert fusions_of(played()) == [0 if both else 1]
