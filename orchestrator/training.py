@@ -106,7 +106,8 @@ class Curve:
                 self._in_window = 0
 
     def as_dict(self) -> dict:
-        return {"window": self.window, "ticks": self.ticks, "efficiency": [e.as_dict() for e in self.efficiency]}
+        # copies: a checkpoint held in memory (what a rewind resumes) must not grow with the curve
+        return {"window": self.window, "ticks": list(self.ticks), "efficiency": [e.as_dict() for e in self.efficiency]}
 
     def state(self) -> dict:
         """Everything needed to continue the curve after a resume."""

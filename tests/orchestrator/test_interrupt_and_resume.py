@@ -20,7 +20,10 @@ from agent_worker.params import PolicyTables, load
 from orchestrator import cli
 from orchestrator.curriculum import load_curriculum
 from orchestrator.inprocess import InProcessRuntime
+from orchestrator.launch import Child
+from orchestrator.supervision import supervise
 from orchestrator.training import RunConfig, train
+from orchestrator.zenoh_runtime import ProcessDied
 from protocol.seeds import world_seeds
 from tests.orchestrator.igrl_process import IGRL, igrl
 
@@ -285,3 +288,35 @@ def test_a_checkpoint_is_taken_at_the_end_of_the_try_that_reaches_every_checkpoi
     train(RunConfig(load_curriculum(curriculum), seed=3, batch=2, checkpoint=tmp_path / "c.npz", checkpoint_every=100),
           on_checkpoint=lambda tables: taken.append(tables.meta["ticks"]))
     assert taken == [100, 200, 300, 400, 520]  # 460 + 30 = 490 < 400 + 100 <= 520
+
+
+class DiesOnce(InProcessRuntime):
+    """In-process worlds whose `run_try` fails once, at the first try starting at or after
+    `at`, as a multi-process runtime does when one of its processes dies."""
+
+    def __init__(self, seeds, rules, at: int, died: list) -> None:
+        super().__init__(seeds, rules)
+        self.at, self.died = at, died
+
+    def run_try(self, ticks, start, place=True):
+        if not self.died and self.tick >= self.at:
+            self.died.append(self.tick)
+            raise ProcessDied(Child("agent-x-0", None, Path("/nonexistent.log")), -9)
+        return super().run_try(ticks, start, place)
+
+
+def test_a_rewound_run_ends_with_the_undisturbed_runs_curve_and_tables(tmp_path):
+    """orchestrator/supervision.py: a death rewinds to the last checkpoint taken, held in memory;
+    the windows of the curve played between it and the death are not counted twice."""
+    config = RunConfig(load_curriculum("paper"), seed=3, batch=2, window=100, checkpoint=tmp_path / "c.npz",
+                       checkpoint_every=1000)
+    undisturbed = train(config)
+    taken: list[int] = []
+    died: list[int] = []
+    rewound = supervise(config, lambda previous: DiesOnce(config.world_seeds(), config.rules, 2500, died),
+                        max_restarts=1, on_checkpoint=lambda tables: taken.append(tables.meta["ticks"]))
+    last = max(t for t in taken if t < died[0])
+    assert died[0] - last >= 2 * config.window  # windows were played between the checkpoint and the death
+    assert rewound.curve.ticks == undisturbed.curve.ticks
+    assert rewound.curve.efficiency == undisturbed.curve.efficiency
+    assert np.array_equal(rewound.tables.theta, undisturbed.tables.theta)

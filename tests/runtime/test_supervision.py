@@ -7,6 +7,7 @@ end the run with one line, status 1, and a checkpoint that --resume finishes exa
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -35,9 +36,15 @@ def job(tmp_path: Path, every: int = 200) -> list[str]:
 
 
 def oracle(tmp_path: Path, options: list[str]) -> np.ndarray:
+    """The undisturbed run's parameters (and its curve in train.curve.json), in-process."""
     out = tmp_path / "train.npz"
-    subprocess.run([IGRL, "train", *options, "--out", str(out), "--quiet"], check=True)
+    subprocess.run([IGRL, "train", *options, "--out", str(out), "--curve-out", str(tmp_path / "train.curve.json"),
+                    "--quiet"], check=True)
     return params.load(out).theta
+
+
+def curve(path: Path) -> dict:
+    return json.loads(path.read_text())["curve"]
 
 
 def wait_for(condition, timeout: float = 60.0, process=None) -> None:
@@ -93,7 +100,8 @@ class Run:
 
 def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):
     options = job(tmp_path)
-    run = Run(tmp_path, options, tmp_path / "run.npz", "--max-restarts", "1")  # one death: within the bound
+    run = Run(tmp_path, options, tmp_path / "run.npz", "--max-restarts", "1",  # one death: within the bound
+              "--curve-out", str(tmp_path / "run.curve.json"))
     try:
         wait_for(lambda: (tmp_path / "run.npz").exists(), process=run.process)  # a first checkpoint
         run.kill("agent_worker", 1)
@@ -103,6 +111,7 @@ def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tm
     assert "agent-killed-1 was killed by signal 9" in err and "rewinds to its last checkpoint (tick" in err
     assert "Traceback" not in err
     assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
+    assert curve(tmp_path / "run.curve.json") == curve(tmp_path / "train.curve.json")  # no window twice
     journal = Journal(tmp_path / "run.npz.run" / "journal.jsonl").read()
     died = [e for e in journal if e["event"] == "died"]
     assert len(died) == 1 and died[0]["process"] == "agent-killed-1" and died[0]["rewound_to"] > 0
@@ -118,7 +127,7 @@ def test_a_worker_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tm
 
 def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(tmp_path):
     options = job(tmp_path)
-    run = Run(tmp_path, options, tmp_path / "run.npz")
+    run = Run(tmp_path, options, tmp_path / "run.npz", "--curve-out", str(tmp_path / "run.curve.json"))
     try:
         wait_for(lambda: (tmp_path / "run.npz").exists(), process=run.process)
         run.kill("world_service")
@@ -128,6 +137,7 @@ def test_the_world_killed_mid_run_is_restarted_and_the_run_ends_as_undisturbed(t
     assert "world was killed by signal 9" in err and "Traceback" not in err
     assert run.noticed_within(tmp_path / "run.npz.run" / "journal.jsonl") < 2.5
     assert np.array_equal(params.load(tmp_path / "run.npz").theta, oracle(tmp_path, options))
+    assert curve(tmp_path / "run.curve.json") == curve(tmp_path / "train.curve.json")
     logs = worker_logs(tmp_path / "run.npz")  # both workers rejoined: no process started for them
     assert sorted(logs) == ["agent-killed-0", "agent-killed-1", "agent-killed-4", "agent-killed-5"]
     assert all(logs[f"agent-killed-{i}"].count("standing by as") == 1 for i in (0, 1))
