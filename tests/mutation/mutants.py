@@ -3,12 +3,14 @@ index by position instead of by id, a swapped pair, a wrong constant, a rejectio
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
 puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
 
-Four rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+Five rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
 it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
 alone, repeating none of the first round's edits; each of its mutants runs the whole test files
 of its module's area (one constant per module below), not tests picked to catch it.  THIRD_ROUND
-was written the same way, repeating no edit of the first two, and FOURTH_ROUND the same way again
-(from the product code and docs/, no test read), repeating no edit of the first three."""
+was written the same way, repeating no edit of the first two, FOURTH_ROUND the same way again
+(from the product code and docs/, no test read), repeating no edit of the first three, and
+FIFTH_ROUND the same way once more, repeating no edit of the first four, aimed at the modules and
+functions they left untouched."""
 
 from __future__ import annotations
 
@@ -302,7 +304,7 @@ STEP = (AW + "test_step.py", AW + "test_learners.py", AW + "test_symmetry.py", O
 TRAINING = (GROWTH, OR + "test_curriculum.py", OR + "test_reproducibility.py", OR + "test_interrupt_and_resume.py",
             OR + "test_measures.py", RT + "test_two_modes.py")
 ZENOH_RUNTIME = (RT + "test_two_modes.py", RT + "test_growth_values_over_zenoh.py")
-SUPERVISION = (RT + "test_supervision.py", OR + "test_interrupt_and_resume.py")
+SUPERVISION = (RT + "test_supervision.py", OR + "test_interrupt_and_resume.py", RT + "test_rejoin.py")
 REPLAY = (OR + "test_replay_journal.py", RT + "test_replay.py")
 CURRICULUM = (OR + "test_curriculum.py", OR + "test_auto_curriculum.py", GROWTH, OR + "test_replay_journal.py")
 AUTO_CURRICULUM = (OR + "test_auto_curriculum.py", OR + "test_curriculum.py", RT + "test_auto_over_zenoh.py")
@@ -815,6 +817,172 @@ FOURTH_ROUND: tuple[Mutant, ...] = (
            "if not 16 <= len(secret) <= 256:", SKIPPED, SESSION),
 )
 
+# ---------------------------------------------------------------------------------------- the fifth round
+# Written later again from the product code and docs/ alone (no test file read), repeating no edit
+# of the first four rounds, aimed at what they did not touch: TensorBoard scalars and pictures,
+# progress, checks, configs, the command line's watch, step, perceive and replay, the replay of
+# agents that leave, the restart's stand-by and rejoin, heuristic, symmetry, registry, params
+# loading, PettingZoo, pictures, observations, TLS, session, keys, arguments, inbox, buffers.  Each
+# mutant runs the area constant of its module; code that serves only a restart (stand_down,
+# labels_from, stand_by, --stand-by) runs SUPERVISION, the journal's `acted` REPLAY,
+# and tracking.py and the curve's picture the one new constant, TRACKING.
+
+TRACKING = (OR + "test_tracking.py", RT + "test_tracking_over_processes.py")
+"""orchestrator/tracking.py and the learning curve's picture: TensorBoard scalars, curve PNGs."""
+
+FIFTH_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ orchestrator/tracking.py, figures.py, jobs.py
+    Mutant("tracking5-resumed-run-writes-its-old-windows", "orchestrator/tracking.py",
+           "        self.last = after\n", "        self.last = -1\n", CONSTANT, TRACKING),
+    Mutant("tracking5-windows-written-again-every-try", "orchestrator/tracking.py",
+           "                self.writer.add_scalar(tag, value, global_step=point.tick)\n"
+           "        self.last = point.tick\n",
+           "                self.writer.add_scalar(tag, value, global_step=point.tick)\n", SKIPPED, TRACKING),
+    Mutant("tracking5-fusions-of-one-world", "orchestrator/tracking.py",
+           "fusions = round(mean * curve.efficiency[i].n * curve.window / 1000)",
+           "fusions = round(mean * curve.window / 1000)", SKIPPED, TRACKING),
+    Mutant("jobs5-curve-picture-named-json-png", "orchestrator/jobs.py",
+           'picture = path.with_suffix(".png")', 'picture = Path(f"{path}.png")', CONSTANT, TRACKING),
+    Mutant("figures5-table2-figure-listed-not-written", "orchestrator/figures.py",
+           '    path = folder / "table2.png"\n    fig.savefig(path, dpi=120, bbox_inches="tight")\n',
+           '    path = folder / "table2.png"\n', SKIPPED, EXPERIMENT_RUN),
+    # ------------------------------------------------------------ orchestrator/experiment_run.py (its scalars)
+    Mutant("experiment-run5-tune-step-100-alpha", "orchestrator/experiment_run.py",
+           '(round(1000 * r["alpha"]), r["mean"])', '(round(100 * r["alpha"]), r["mean"])', CONSTANT,
+           EXPERIMENT_RUN),
+    Mutant("experiment-run5-tensorboard-with-shard-taken", "orchestrator/experiment_run.py",
+           "        if config.share is not None:\n"
+           '            raise UsageError("--tensorboard with --shard: a share has no results yet; give '
+           '--tensorboard to "\n                             "igrl experiment merge")\n', "", SKIPPED, EXPERIMENT_RUN),
+    # ------------------------------------------------------------ orchestrator/progress.py, checks.py, configs.py
+    Mutant("progress5-quiet-still-reports", "orchestrator/progress.py",
+           "if not self.enabled or now - self.start < 2.0 or", "if now - self.start < 2.0 or", SKIPPED, CLI),
+    Mutant("checks5-tall-grid-taken", "orchestrator/checks.py",
+           "if width > MAX_GRID_SIDE or height > MAX_GRID_SIDE or width * height > MAX_GRID_CELLS:",
+           "if width > MAX_GRID_SIDE or width * height > MAX_GRID_CELLS:", SKIPPED, CLI),
+    Mutant("configs5-two-misses-detach", "orchestrator/configs.py", "    max_misses: int = 3\n",
+           "    max_misses: int = 2\n", CONSTANT, API),
+    Mutant("configs5-unknown-baseline-taken", "orchestrator/configs.py",
+           "        if self.baseline is not None and self.baseline not in BASELINES:\n"
+           "            raise ValueError(f\"baseline {self.baseline!r}: expected one of {', '.join(BASELINES)}\")\n",
+           "", SKIPPED, API),
+    # ------------------------------------------------------------ orchestrator/evaluation.py
+    Mutant("evaluation5-series-from-world-1", "orchestrator/evaluation.py",
+           "runtimes(population.seed, population.series, 0, population.rules)",
+           "runtimes(population.seed, population.series, 1, population.rules)", OFF_BY_ONE, EXPERIMENTS),
+    # ------------------------------------------------------------ orchestrator/commands: services, inspect, replay
+    Mutant("cli5-watch-leaves-the-view-on", "orchestrator/commands/services.py",
+           '            if args.grid:\n                _control(session, keys, "view", on=False)\n', "", SKIPPED,
+           CLI),
+    Mutant("cli5-step-seed-and-world-seed-swapped", "orchestrator/commands/inspect.py",
+           '"seed": args.seed, "world_seed": seed,', '"seed": seed, "world_seed": args.seed,', SWAPPED, CLI),
+    Mutant("cli5-perceive-colour-by-position", "orchestrator/commands/inspect.py",
+           '"colour": COLOUR_NAMES[world.agent_colour[i]],', '"colour": COLOUR_NAMES[i % 2],', BY_POSITION, CLI),
+    Mutant("replay5-nothing-to-compare-exits-1", "orchestrator/commands/replay.py",
+           "are not there to compare\")\n        return 0\n", "are not there to compare\")\n        return 1\n",
+           CONSTANT, REPLAY),
+    # ------------------------------------------------------------ orchestrator/replay.py: agents that leave
+    Mutant("replay5-silent-on-its-last-acted-tick", "orchestrator/replay.py",
+           "(self.acted is None or self.acted < tick)", "(self.acted is None or self.acted <= tick)", OFF_BY_ONE,
+           REPLAY),
+    Mutant("replay5-let-go-a-tick-late", "orchestrator/replay.py", "if c.left_at <= tick]", "if c.left_at < tick]",
+           OFF_BY_ONE, REPLAY),
+    Mutant("replay5-leave-before-the-last-tick-of-the-try-lost", "orchestrator/replay.py",
+           "(change.acted is None or change.acted < rewound - 1)", "(change.acted is None or change.acted < rewound)",
+           OFF_BY_ONE, REPLAY),
+    # ------------------------------------------------------------ orchestrator/zenoh_runtime.py, launch.py
+    Mutant("zenoh-runtime5-labels-start-again-after-a-restart", "orchestrator/zenoh_runtime.py",
+           "self.launched = labels_from", "self.launched = 0", CONSTANT, SUPERVISION),
+    Mutant("zenoh-runtime5-removed-worker-still-watched", "orchestrator/zenoh_runtime.py",
+           "child = self._workers.pop(agent, None)", "child = self._workers.get(agent)", SKIPPED, ZENOH_RUNTIME),
+    Mutant("zenoh-runtime5-leave-journaled-without-its-last-acted-tick", "orchestrator/zenoh_runtime.py",
+           '            if event.kind in ("left", "detached"):\n'
+           '                more["acted"] = event.acted  # its last tick acted: where a replay takes it out\n', "",
+           SKIPPED, REPLAY),
+    Mutant("zenoh-runtime5-survivors-closed-on-stand-down", "orchestrator/zenoh_runtime.py",
+           "        self.processes.children = [self.world]\n", "", SKIPPED, SUPERVISION),
+    Mutant("launch5-failure-shows-the-start-of-the-log", "orchestrator/launch.py",
+           'return "\\n".join(text[-lines:])', 'return "\\n".join(text[:lines])', BY_POSITION, ZENOH_RUNTIME),
+    # ------------------------------------------------------------ agent_worker/worker.py, command.py: stand-by
+    Mutant("worker5-order-of-another-run-taken", "agent_worker/worker.py",
+           "                if new.run != config.run:\n"
+           '                    raise ValueError(f"this worker plays run {config.run!r}, not {new.run!r}")\n', "",
+           SKIPPED, SUPERVISION),
+    Mutant("worker5-replica-past-the-last-taken", "agent_worker/worker.py",
+           "if replica is not None and not 0 <= replica < tables.theta.shape[0]:",
+           "if replica is not None and not 0 <= replica <= tables.theta.shape[0]:", OFF_BY_ONE, WORKER),
+    Mutant("worker-command5-workers-never-stand-by", "agent_worker/command.py",
+           '    if getattr(args, "stand_by", None):\n'
+           "        config = dataclasses.replace(config, stand_by=args.stand_by)\n", "", SKIPPED, SUPERVISION),
+    # ------------------------------------------------------------ agent_worker: heuristic, symmetry, registry, params
+    Mutant("heuristic5-diagonal-cube-pushed-as-straight", "agent_worker/heuristic.py",
+           "if mine_near and mine % 2 == 0 and other == mine:", "if mine_near and other == mine:", SKIPPED,
+           HEURISTIC),
+    Mutant("heuristic5-others-share-a-quarter", "agent_worker/heuristic.py",
+           "np.log((1 - CHOSEN) / (N_ACTIONS - 1))", "np.log((1 - CHOSEN) / N_ACTIONS)", OFF_BY_ONE, HEURISTIC),
+    Mutant("symmetry5-raw-1024-taken", "agent_worker/symmetry.py", "raw.max() >= N_RAW_OBSERVATIONS",
+           "raw.max() > N_RAW_OBSERVATIONS", OFF_BY_ONE, STEP),
+    Mutant("symmetry5-turned-back-the-wrong-way", "agent_worker/symmetry.py",
+           "return (turned_action + turns) % N_ACTIONS", "return (turned_action - turns) % N_ACTIONS", SWAPPED,
+           STEP),
+    Mutant("registry5-bad-options-raise-type-error", "agent_worker/registry.py",
+           "    try:\n        learner = make(n, seeds, agent_ids, params, **dict(spec.config))\n"
+           "    except TypeError as error:\n"
+           '        raise ValueError(f"learner {spec.name!r}: bad options {dict(spec.config)}: {error}") from None\n',
+           "    learner = make(n, seeds, agent_ids, params, **dict(spec.config))\n", SKIPPED, REGISTRY),
+    Mutant("params5-non-finite-file-loaded", "agent_worker/params.py",
+           "if not np.issubdtype(theta.dtype, np.floating) or not np.isfinite(theta).all():",
+           "if not np.issubdtype(theta.dtype, np.floating):", SKIPPED, PARAMS),
+    # ------------------------------------------------------------ world_service: pettingzoo, picture, maps ...
+    Mutant("pettingzoo5-every-reset-plays-world-0", "world_service/pettingzoo.py",
+           "self.world_seed = world_seed(self.run_seed, self.episode)",
+           "self.world_seed = world_seed(self.run_seed, 0)", CONSTANT, PERCEPTION),
+    Mutant("picture5-tiles-not-interleaved", "world_service/picture.py", "tiles.transpose(0, 2, 1, 3, 4)",
+           "tiles.transpose(0, 1, 2, 3, 4)", SWAPPED, PERCEPTION),
+    Mutant("maps5-ragged-line-column-0-based", "world_service/maps.py", "{min(len(line), width) + 1}",
+           "{min(len(line), width)}", OFF_BY_ONE, MAPS),
+    Mutant("admission5-join-of-another-batch-welcomed", "world_service/admission.py",
+           "        if request.batch not in (self.batch, m.ANY_BATCH):\n"
+           "            worlds = f\"{self.batch} world{'s' if self.batch != 1 else ''}\"\n"
+           '            return (f"this world plays {worlds} at once and an agent plays its part in all of them: '
+           'join "\n'
+           '                    f"with batch = {self.batch} (this join has {request.batch}; docs/protocol.md, '
+           'section 5)")\n', "", SKIPPED, WORLD_SERVICE),
+    Mutant("world-command5-cubes-filling-the-inner-cells-refused", "world_service/command.py",
+           "if args.cubes > (args.width - 2) * (args.height - 2):",
+           "if args.cubes >= (args.width - 2) * (args.height - 2):", OFF_BY_ONE, WORLD_SERVICE),
+    # ------------------------------------------------------------ protocol: observations, tls, session, keys ...
+    Mutant("observations5-near-bits-decoded-swapped", "protocol/observations.py", "(raw >> 1) & 1, raw & 1)",
+           "raw & 1, (raw >> 1) & 1)", SWAPPED, PERCEPTION),
+    Mutant("tls5-worker-with-the-worlds-certificate-taken", "protocol/tls.py",
+           "    if not world and name == WORLD_NAME:\n"
+           '        raise TlsError(f"--tls-cert {args.tls_cert}: CN={WORLD_NAME} is the world\'s certificate; another '
+           'process "\n'
+           '                       "holding it could send every agent ticks: give this one a certificate of its '
+           'own")\n', "", SKIPPED, SESSION),
+    Mutant("tls5-plain-endpoint-with-a-certificate-taken", "protocol/tls.py",
+           "        if tls is not None and not secure:\n"
+           '            raise TlsError(f"endpoint {endpoint}: with --tls-cert every endpoint is tls/HOST:PORT (give '
+           '--listen "\n'
+           '                           "and --connect so): another would take links from peers without a '
+           'certificate")\n', "", SKIPPED, SESSION),
+    Mutant("tls5-anyone-may-put-ticks", "protocol/tls.py",
+           '{"rules": ["ticks-of-the-world"], "subjects": ["world"]}',
+           '{"rules": ["ticks-of-the-world"], "subjects": ["anyone"]}', CONSTANT, SESSION),
+    Mutant("session5-port-65535-refused", "protocol/session.py", "not 0 <= int(port) <= 65535",
+           "not 0 <= int(port) < 65535", OFF_BY_ONE, SESSION),
+    Mutant("keys5-64-character-run-id-refused", "protocol/keys.py", 'r"[A-Za-z0-9_-]{1,64}"',
+           'r"[A-Za-z0-9_-]{1,63}"', OFF_BY_ONE, PROTOCOL),
+    Mutant("arguments5-top-of-the-range-refused", "protocol/arguments.py",
+           "if value < low or (high is not None and value > high):",
+           "if value < low or (high is not None and value >= high):", OFF_BY_ONE, CLI),
+    Mutant("inbox5-wake-ups-taken-as-messages", "protocol/inbox.py",
+           "            if len(sample.payload):\n                return HOT, sample\n",
+           "            return HOT, sample\n", SKIPPED, PROTOCOL),
+    Mutant("buffers5-int-one-past-the-top-taken", "protocol/buffers.py",
+           "<= value < 1 << (bits - 1):", "<= value <= 1 << (bits - 1):", OFF_BY_ONE, LEARNERS),
+)
+
 ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND,
-                                        "4": FOURTH_ROUND}
-MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND
+                                        "4": FOURTH_ROUND, "5": FIFTH_ROUND}
+MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND + FIFTH_ROUND
