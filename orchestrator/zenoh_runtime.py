@@ -323,10 +323,15 @@ class ZenohRuntime:
 
     def stand_down(self) -> list[Child]:
         """After a death: the world killed (so that every worker sees it gone and stands by), this
-        runtime closed, and the workers still running handed over, for the next runtime."""
+        runtime closed, and the workers still running handed over, for the next runtime.  A
+        worker still joining (started or told to rejoin, not attached yet) is killed: it would
+        join the next world by itself, ahead of the agents the rewind puts back in id order."""
         self._broken = True
         kill(self.world)
-        spare = [c for c in self.processes.children if c is not self.world and c.process.poll() is None]
+        spare = [c for c in (*self._workers.values(), *self._standing_by) if c.process.poll() is None]
+        for child in self.processes.children:
+            if child is not self.world and child not in spare:
+                kill(child)
         self.processes.children = [self.world]
         self._workers.clear()
         self._standing_by = []
