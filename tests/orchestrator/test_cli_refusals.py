@@ -152,6 +152,8 @@ CASES = [
      ["--with-auto adds a grid to table2 and a curve to fig2, not to fig3"]),
     ("experiment-beta-of-one", ("experiment", "tune", "--quick", "--betas", "0.5,1", "--out", "e"),
      ["--betas '0.5,1'", "every value must lie in [0, 1)"]),
+    ("evaluate-grid-too-tall", ("evaluate", "--random", "--width", "5", "--height", "3000"),
+     ["--width 5 --height 3000: the grid is 5x3000", "at most 2048 cells a side"]),
     ("experiment-shard-0", ("experiment", "table2", "--quick", "--shard", "0/3", "--out", "e"),
      ["--shard", "'0/3': K/N with 1 <= K <= N"]),
     ("experiment-shard-past-its-count", ("experiment", "table2", "--quick", "--shard", "4/3", "--out", "e"),

@@ -8,6 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator.experiment_run import write_scalars
+from tests.orchestrator.event_files import scalars
+
 IGRL = Path(sys.executable).with_name("igrl")
 
 
@@ -116,3 +119,12 @@ def test_quick_results_say_they_are_not_comparable_with_the_papers():
 
     assert "not comparable with the paper's" in summary(curve_result(3, True))
     assert "not comparable" not in summary(curve_result(3, False))
+
+
+def test_tune_scalars_are_one_run_per_beta_stepped_by_1000_alpha(tmp_path):
+    """docs/cli.md, --tensorboard: for tune, a TensorBoard run per beta, the step 1000 x alpha."""
+    rows = [{"alpha": a, "beta": b, "mean": m} for a, b, m in ((0.3, 0.8, 50.0), (1.0, 0.8, 40.0), (0.05, 0.9, 30.0))]
+    write_scalars({"experiment": "tune", "rows": rows}, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["beta 0.8", "beta 0.9"]
+    assert scalars(tmp_path / "beta 0.8") == {"efficiency": [(300, 50.0), (1000, 40.0)]}
+    assert scalars(tmp_path / "beta 0.9") == {"efficiency": [(50, 30.0)]}

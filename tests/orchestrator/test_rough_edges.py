@@ -150,3 +150,21 @@ def test_the_grid_is_coloured_on_a_terminal_unless_no_color_is_set():
     assert not wants_colour("auto", Stream(True), {"NO_COLOR": "1"})  # https://no-color.org
     assert wants_colour("auto", Stream(True), {"NO_COLOR": ""})  # set but empty: not set
     assert wants_colour("always", Stream(False), {"NO_COLOR": "1"}) and not wants_colour("never", Stream(True), {})
+
+
+def test_progress_is_a_line_every_ten_seconds_in_a_log_and_nothing_when_quiet():
+    """docs/cli.md: a run prints its progress on standard error (in a log, a line every ten
+    seconds after the first two); --quiet prints none."""
+    import io
+    import time
+
+    from orchestrator.progress import Progress
+
+    log, quiet = io.StringIO(), io.StringIO()
+    shown, hidden = Progress("run x", 100, stream=log), Progress("run x", 100, enabled=False, stream=quiet)
+    for progress in (shown, hidden):
+        progress.start = progress.last = time.monotonic() - 11.0  # eleven seconds in
+        progress.update(50)
+        progress.update(60)  # at once again: not ten seconds since the line before
+    assert log.getvalue().startswith("run x: 50/100 (50%), ") and log.getvalue().count("\n") == 1
+    assert quiet.getvalue() == ""

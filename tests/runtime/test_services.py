@@ -225,6 +225,11 @@ def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
     assert "\033[1;30;43mY\033[0m" in painted.stdout, painted.stdout  # the yellow agent on a yellow background
     plain = re.sub(r"\033\[[0-9;]*m", "", painted.stdout).splitlines()
     assert sum(len(line) == 5 and set(line) <= set(".YByb") for line in plain) >= 4
+    seen: list[float] = []  # the watch switched the view off as it ended
+    views = session.declare_subscriber(watcher.keys.view, lambda sample: seen.append(time.monotonic()))
+    time.sleep(1.5)  # the world plays on (free run): a view a tick were it still on
+    views.undeclare()
+    assert not [t for t in seen if t > time.monotonic() - 1.0], "the view is still on"
     watcher.control("shutdown")
 
 
