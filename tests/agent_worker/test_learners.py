@@ -246,3 +246,8 @@ def test_q_learning_drops_the_last_transition_of_a_try_when_the_next_begins():
     expected = np.zeros((1, 256, 4))
     expected[0, 5, action] = 0.1  # alpha * (r + gamma * max Q(s') - Q(s, a)), every Q zero
     assert np.array_equal(within.get_params(), expected)
+
+
+def test_a_learners_unknown_option_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"learner 'olpomdp': bad options \{'gamma': 1\}"):
+        make_learner(LearnerSpec("olpomdp", {"gamma": 1}), 1, np.array([1], dtype=np.uint64), 0)

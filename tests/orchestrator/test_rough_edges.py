@@ -168,3 +168,21 @@ def test_progress_is_a_line_every_ten_seconds_in_a_log_and_nothing_when_quiet():
         progress.update(60)  # at once again: not ten seconds since the line before
     assert log.getvalue().startswith("run x: 50/100 (50%), ") and log.getvalue().count("\n") == 1
     assert quiet.getvalue() == ""
+
+
+def test_ranges_of_options_include_both_ends():
+    """protocol/arguments.py: an option's range is closed (`--seed` up to 2^64 - 1, `--batch` up to
+    its maximum), and one past either end is refused."""
+    import argparse
+
+    import pytest
+
+    from protocol.arguments import int_in
+
+    check = int_in(1, 10)
+    assert (check("1"), check("10")) == (1, 10)
+    for bad in ("0", "11"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            check(bad)
+    assert igrl_json("step", "-", "--actions", "E,W", "--seed", 2**64 - 1, stdin="......\n.YybB.\n......\n")["seed"] \
+        == 2**64 - 1

@@ -141,6 +141,7 @@ def test_keys_of_a_run():
     for bad in ("", "a/b", "x" * 65, "a*"):
         with pytest.raises(ValueError):
             check_run_id(bad)
+    assert check_run_id("x" * 64) == "x" * 64 and check_run_id("A_z-9") == "A_z-9"  # the longest, every kind
 
 
 def test_the_protocol_pages_test_vectors_hold():

@@ -16,7 +16,7 @@ import pytest
 import zenoh
 
 from protocol import tls
-from protocol.session import ANY_LOOPBACK_PORT, default_listen, free_loopback_endpoint, open_session
+from protocol.session import ANY_LOOPBACK_PORT, check_endpoint, default_listen, free_loopback_endpoint, open_session
 from tests.runtime.netns import authority, certificate, tls_options, without_certificate
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="openssl is not installed")
@@ -160,3 +160,10 @@ def test_no_link_without_a_certificate_of_the_authority(pki, ca, name):
             replies = list(peer.get("igrl/r/world/control", payload=b"status", timeout=2.0))
             assert replies == [] and list(peer.info.peers_zid()) == [] and asked == []
         del queryable
+
+
+def test_an_endpoint_takes_every_port_and_refuses_one_past_the_last():
+    assert check_endpoint("tcp/127.0.0.1:65535") == "tcp/127.0.0.1:65535"
+    assert check_endpoint("tls/127.0.0.1:0") == "tls/127.0.0.1:0"
+    with pytest.raises(ValueError, match="PROTOCOL/HOST:PORT"):
+        check_endpoint("tcp/127.0.0.1:65536")

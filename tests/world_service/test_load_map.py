@@ -40,3 +40,8 @@ def test_map_agents_beyond_the_world_are_left_out():
 def test_a_cube_on_any_border_cell_is_refused(text, where):
     with pytest.raises(MapError, match=f"m:{where}: cube .* on a border cell"):
         parse_map(text, "m")
+
+
+def test_a_ragged_line_is_located_at_its_first_missing_column():
+    with pytest.raises(MapError, match=r"^<map>:2:3: ragged line: 2 characters where the first line has 4"):
+        parse_map("....\n..\n....\n")
