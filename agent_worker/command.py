@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     parser.add_argument("--stand-by", type=run_id, metavar="NAME",
                         help="when the world is gone, wait under this name for the order to rejoin the run's next "
-                             "one (igrl run's own workers; docs/protocol.md, section 11)")
+                             "one (igrl run's own workers; docs/protocol.md, section 6, \"Rejoin\")")
     args = parser.parse_args(argv)
     try:
         return run(args)

@@ -4,12 +4,24 @@ world index and for a run id, singular and plural."""
 
 from __future__ import annotations
 
+import argparse
+import io
 import json
+import socket
+import time
+
+import numpy as np
+import pytest
 
 from agent_worker.params import load
 from orchestrator.cli import build_parser
+from orchestrator.commands.services import wants_colour
+from orchestrator.progress import Progress
+from protocol.arguments import int_in
 from protocol.seeds import world_seed
 from tests.orchestrator.igrl_process import igrl, igrl_json
+from world_service.engine import CubeWorld
+from world_service.maps import parse_map, render_map
 
 TINY = ("--ticks", 200, "--try-ticks", 100, "--size", 5)
 HINT = ("hint: learning from random placement alone rarely finds a first fusion; the curriculum is what learns "
@@ -106,11 +118,6 @@ def test_attach_and_watch_take_the_run_as_run_or_as_the_word_after_them():
 def test_step_plays_world_0_of_the_run_seed():
     """docs/cli.md: `igrl step --seed S` plays world 0 of run seed S, as world 0 of `igrl train
     --seed S` would: the fusion's cubes reappear where that world's draws put them."""
-    import numpy as np
-
-    from world_service.engine import CubeWorld
-    from world_service.maps import parse_map, render_map
-
     text = "......\n.YybB.\n......\n"
     for seed in (5, 6):
         out = igrl_json("step", "-", "--actions", "E,W", "--seed", seed, stdin=text)
@@ -123,8 +130,6 @@ def test_step_plays_world_0_of_the_run_seed():
 def test_a_run_whose_world_cannot_start_ends_with_status_1_and_the_worlds_error(tmp_path):
     """A failure of a run's machinery (a process that exits, does not answer) is status 1, not a
     usage error's 2; the line shows what the process said."""
-    import socket
-
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
@@ -144,8 +149,6 @@ class Stream:
 
 
 def test_the_grid_is_coloured_on_a_terminal_unless_no_color_is_set():
-    from orchestrator.commands.services import wants_colour
-
     assert wants_colour("auto", Stream(True), {}) and not wants_colour("auto", Stream(False), {})
     assert not wants_colour("auto", Stream(True), {"NO_COLOR": "1"})  # https://no-color.org
     assert wants_colour("auto", Stream(True), {"NO_COLOR": ""})  # set but empty: not set
@@ -155,11 +158,6 @@ def test_the_grid_is_coloured_on_a_terminal_unless_no_color_is_set():
 def test_progress_is_a_line_every_ten_seconds_in_a_log_and_nothing_when_quiet():
     """docs/cli.md: a run prints its progress on standard error (in a log, a line every ten
     seconds after the first two); --quiet prints none."""
-    import io
-    import time
-
-    from orchestrator.progress import Progress
-
     log, quiet = io.StringIO(), io.StringIO()
     shown, hidden = Progress("run x", 100, stream=log), Progress("run x", 100, enabled=False, stream=quiet)
     for progress in (shown, hidden):
@@ -173,12 +171,6 @@ def test_progress_is_a_line_every_ten_seconds_in_a_log_and_nothing_when_quiet():
 def test_ranges_of_options_include_both_ends():
     """protocol/arguments.py: an option's range is closed (`--seed` up to 2^64 - 1, `--batch` up to
     its maximum), and one past either end is refused."""
-    import argparse
-
-    import pytest
-
-    from protocol.arguments import int_in
-
     check = int_in(1, 10)
     assert (check("1"), check("10")) == (1, 10)
     for bad in ("0", "11"):
