@@ -14,6 +14,8 @@ def test_the_rules_as_documented():
     assert chosen_action(0, 0, True) == N  # mine north, the other beyond: push toward the partner
     assert chosen_action(2, 2, True) == E  # the pair lies east: push it on
     assert chosen_action(6, 6, True) == W
+    # a diagonal pair is no straight line to push along: rule 2, get to the south side
+    assert [chosen_action(m, m, True) for m in (1, 3, 5, 7)] == [E, S, S, W]
     assert chosen_action(2, 0, True) == S  # mine east, the other elsewhere: get south of it
     assert chosen_action(1, 0, True) == E and chosen_action(7, 0, True) == W
     assert chosen_action(4, 0, True) == E

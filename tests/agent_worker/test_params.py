@@ -2,6 +2,7 @@
 
 import argparse
 import os
+import re
 
 import numpy as np
 import pytest
@@ -111,6 +112,14 @@ def test_a_worker_starts_from_the_agent_and_replica_it_is_given(tmp_path):
     every = command.config_from(parser.parse_args(["--colour", "blue", "--params", str(tmp_path / "p.npz"),
                                                    "--params-agent", "1"]))
     assert np.array_equal(every.params, theta[:, 1]) and every.lineage["parent_replica"] == "all"
+    last = command.config_from(parser.parse_args(["--colour", "blue", "--params", str(tmp_path / "p.npz"),
+                                                  "--params-replica", "2"]))
+    assert np.array_equal(last.params, theta[2:3, 0])
+    for option, message in (("--params-replica", "no replica 3 (it has 3)"),
+                            ("--params-agent", "no agent 3 (it has 3)")):
+        with pytest.raises(ParamsFileError, match=re.escape(f"{tmp_path / 'p.npz'}: {message}")):
+            command.config_from(parser.parse_args(["--colour", "blue", "--params", str(tmp_path / "p.npz"),
+                                                   option, "3"]))
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o077])

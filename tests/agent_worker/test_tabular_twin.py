@@ -251,6 +251,13 @@ def test_the_same_refusals_with_the_same_messages():
                     {"epoch": np.zeros(n)}, {"prefix": np.zeros(n, dtype=np.int64)}, {"pi": np.zeros((n, 3))},
                     {"last_grad": np.zeros((n, n_act))[:, ::2]}, {"obs": [0] * n}, {"alpha": "0.1"}]:
         assert refusal(construct(_tabular, **changes)) == refusal(construct(_tabular_py, **changes)), changes
+    for mode in (2**31 - 1, 2**31, -2**31, -2**31 - 1):  # a C int's ends, and one past each
+        with pytest.raises((ValueError, OverflowError)) as compiled_error:
+            construct(_tabular, mode=mode)()
+        with pytest.raises((ValueError, OverflowError)) as twin_error:
+            construct(_tabular_py, mode=mode)()
+        assert compiled_error.type is twin_error.type, mode
+    assert compiled_error.type is OverflowError
 
 
 def test_a_non_native_byte_order_is_read_as_the_c_reads_it():

@@ -63,6 +63,14 @@ def test_perceive_json_uses_the_spec_names(one_push):
     assert "agent 0 (yellow): oa=E cy=E cb=E ny=1 nb=0" in text
 
 
+def test_perceive_names_each_agents_own_colour_in_reading_order(tmp_path):
+    path = tmp_path / "blue_first.map"
+    path.write_text(".......\n.BbyY..\n.....Y.\n.......\n")  # blue, yellow, yellow: not alternating
+    rows = json.loads(igrl("perceive", path, "--json").stdout)
+    assert [(r["agent"], r["colour"]) for r in rows] == [(0, "blue"), (1, "yellow"), (2, "yellow")]
+    assert igrl("perceive", path).stdout.splitlines()[0].startswith("agent 0 (blue): oa=E")
+
+
 @pytest.mark.parametrize("content, message", [
     ("......\n.YybB\n......\n", ":2:6: ragged line"),
     ("......\nyY.bB.\n......\n", ":2:1: cube 'y' on a border cell"),

@@ -11,8 +11,10 @@ import pytest
 
 from agent_worker import params
 from agent_worker.params import PolicyTables
+from agent_worker.registry import LearnerSpec
 from orchestrator.journal import Journal
-from orchestrator.replay import ReplayError, hand_changes
+from orchestrator.replay import Change, ReplayError, ReplayRuntime, hand_changes
+from world_service.rules import Rules
 
 LEARNER = {"name": "olpomdp", "config": {"alpha": 0.1, "beta": 0.9}}
 
@@ -95,3 +97,27 @@ def test_a_hand_agent_whose_tables_were_not_saved_is_refused(tmp_path):
                                               tables=None)
     with pytest.raises(ReplayError, match="could ask for its tables"):
         hand_changes(tmp_path)
+
+
+def test_the_replay_plays_a_hand_agent_to_its_last_tick_acted_then_lets_it_stand_then_takes_it_out():
+    """Agent 1 came in at tick 0, acted last at tick 17 and was out of the world at the boundary
+    of tick 20: in the replay it moves up to tick 17, stands on its cell at ticks 18 and 19, and
+    is gone once tick 20 is played."""
+    spec = LearnerSpec.from_dict(LEARNER)
+    going = Change(agent=1, colour=1, tick=0, learner=spec, tables=np.zeros((1, 256, 4)), left_at=20, acted=17)
+    runtime = ReplayRuntime([11], Rules(), [going])
+    runtime.configure(8, 8, [0, 1])
+    runtime.add_agent(0, spec)
+    runtime.begin_try(None)
+    runtime._take_in()
+    assert list(runtime.agents) == [0, 1]
+    cells, present = [], []
+    for _ in range(30):
+        runtime.tick_once()
+        cells.append(int(runtime.world.agent_cell[0, 1]))
+        present.append(bool(runtime.world.agent_present[1]))
+    assert present == [True] * 20 + [False] * 10  # present up to tick 19, out with tick 20
+    assert cells[17] == cells[18] == cells[19]  # standing, without acting
+    assert len(set(cells[:18])) > 1  # it did move while it acted (uniform policy, 18 ticks)
+    assert list(runtime.agents) == [0]
+    runtime.close()

@@ -64,6 +64,13 @@ def test_replay_of_a_run_an_agent_joined_by_hand_ends_with_its_parameters(tmp_pa
     assert alone.returncode == 0, alone.stderr
     assert not np.array_equal(params.load(tmp_path / "alone.npz").theta, run.theta)  # the hand agent mattered
 
+    # Without the run's own file there is nothing to compare: status 0, said on the line.
+    (tmp_path / "run.npz").rename(tmp_path / "moved.npz")
+    alone_replay = igrl("replay", str(run_dir), "--out", str(tmp_path / "again.npz"))
+    assert alone_replay.returncode == 0, alone_replay.stdout + alone_replay.stderr
+    assert "are not there to compare" in alone_replay.stdout
+    assert np.array_equal(params.load(tmp_path / "again.npz").theta, run.theta)
+
     # A journal whose hand attach comes at a tick the run never reaches does not fit the run.
     journal = run_dir / "journal.jsonl"
     entries = [json.loads(line) for line in journal.read_text().splitlines()]

@@ -206,7 +206,8 @@ def test_junk_on_every_key_is_rejected_and_counted(procs, session, endpoint):
 
 def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
     run = "watched"
-    start_world(procs, run, endpoint, "--free-run", "40", "--width", "5", "--height", "4", "--cubes", "2")
+    # six cubes fill every inner cell of 5x4: the most a world takes (one more is refused, below)
+    start_world(procs, run, endpoint, "--free-run", "40", "--width", "5", "--height", "4", "--cubes", "6")
     watcher = Watcher(session, run)
     watcher.wait_world()
     start_worker(procs, run, endpoint, "yellow", "y")
@@ -231,6 +232,9 @@ def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
     views.undeclare()
     assert not [t for t in seen if t > time.monotonic() - 1.0], "the view is still on"
     watcher.control("shutdown")
+    refused = subprocess.run([sys.executable, "-m", "world_service", "--run", "full", "--width", "5", "--height", "4",
+                              "--cubes", "7"], capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 2 and "7 cubes do not fit the inner cells of 5x4" in refused.stderr
 
 
 

@@ -17,7 +17,9 @@ import pytest
 from agent_worker import params
 from agent_worker.registry import LearnerSpec
 from orchestrator.curriculum import Curriculum, Experiment, load_curriculum
+from orchestrator.inprocess import InProcessRuntime
 from orchestrator.journal import Journal
+from orchestrator.launch import Child
 from orchestrator.runtime import in_process
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
@@ -79,6 +81,34 @@ def test_agents_joining_mid_run_by_cloning_give_the_in_process_trajectory(tmp_pa
     assert {x["at_tick"] for x in lineage[2:]} == {first}
 
 
+def test_an_agent_removed_between_tries_exits_and_is_no_death_and_the_runs_agree(tmp_path):
+    """`Runtime.remove_agent` over processes: the agent's worker exits, is no longer watched, and
+    the next tries give what the in-process runtime gives."""
+    seeds = world_seeds(SEED + 2, 2)
+    learner = LearnerSpec("olpomdp")
+    inprocess = InProcessRuntime(seeds)
+    overzenoh = ZenohRuntime("removed", SEED + 2, Rules(), tmp_path, free_loopback_endpoint(), batch=2)
+    try:
+        played = []
+        for runtime in (inprocess, overzenoh):
+            runtime.configure(8, 8, [0, 1])
+            for colour in (0, 1, 0):
+                runtime.add_agent(colour, learner)
+            fusions = [runtime.run_try(100, None)]
+            runtime.remove_agent(1)
+            assert runtime.agents == {0: 0, 2: 0}
+            fusions += [runtime.run_try(100, None), runtime.run_try(100, None)]
+            played.append((np.concatenate(fusions, axis=1), runtime.params(0), runtime.params(2)))
+        (a, *a_tables), (b, *b_tables) = played
+        assert np.array_equal(a, b) and all(np.array_equal(x, y) for x, y in zip(a_tables, b_tables))
+        overzenoh.check_processes()  # the removed worker's exit is no death
+    finally:
+        inprocess.close()
+        overzenoh.close()
+    events = [(e["event"], e.get("agent")) for e in Journal(tmp_path / "journal.jsonl").read()]
+    assert ("detached", 1) in events and "died" not in [e for e, _ in events]
+
+
 @pytest.mark.parametrize("batch", [pytest.param(1, marks=pytest.mark.slow), 3])
 def test_junk_during_a_run_leaves_its_trajectory_unchanged(tmp_path, batch):
     config = RunConfig(short_paper(50), seed=SEED + 2, batch=batch, window=100)
@@ -115,6 +145,15 @@ def test_tables_read_after_a_try_have_learned_from_its_last_tick(tmp_path):
             runtime.close()
     assert all(np.array_equal(a, b) for a, b in zip(*read))
     assert not any(np.array_equal(t, towards) for t in read[1])  # the reward 5 was learned from
+
+
+def test_a_process_that_died_is_shown_by_the_last_twelve_lines_of_its_log(tmp_path):
+    """Where a failure's cause is: a traceback ends a log, it does not start it."""
+    log = tmp_path / "agent.log"
+    log.write_text("".join(f"acted {i}\n" for i in range(30)) + "Traceback (most recent call last):\nValueError: why\n")
+    died = ProcessDied(Child("agent-x-0", None, log), 1)
+    assert str(died).splitlines() == ["agent-x-0 exited with status 1:", *[f"acted {i}" for i in range(20, 30)],
+                                      "Traceback (most recent call last):", "ValueError: why"]
 
 
 def test_kill_9_of_a_worker_mid_run_is_noticed_at_once(tmp_path):
