@@ -3,14 +3,15 @@ index by position instead of by id, a swapped pair, a wrong constant, a rejectio
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
 puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
 
-Five rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+Six rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
 it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
 alone, repeating none of the first round's edits; each of its mutants runs the whole test files
 of its module's area (one constant per module below), not tests picked to catch it.  THIRD_ROUND
 was written the same way, repeating no edit of the first two, FOURTH_ROUND the same way again
-(from the product code and docs/, no test read), repeating no edit of the first three, and
-FIFTH_ROUND the same way once more, repeating no edit of the first four, aimed at the modules and
-functions they left untouched."""
+(from the product code and docs/, no test read), repeating no edit of the first three,
+FIFTH_ROUND the same way again, repeating no edit of the first four, aimed at the modules and
+functions they left untouched, and SIXTH_ROUND the same way once more, repeating no edit of the
+first five."""
 
 from __future__ import annotations
 
@@ -983,6 +984,186 @@ FIFTH_ROUND: tuple[Mutant, ...] = (
            "<= value < 1 << (bits - 1):", "<= value <= 1 << (bits - 1):", OFF_BY_ONE, LEARNERS),
 )
 
+# ---------------------------------------------------------------------------------------- the sixth round
+# Written later again from the product code and docs/ alone (no test file read), repeating no edit
+# of the first five rounds, weighted toward the modules and functions they visited least: the
+# rules' options and fits, the commands' shared map reading and evaluate, the kernels' backend,
+# the learners' twin and buffers, the automatic curriculum's choices, the world's events, view and
+# control limits, the stand-by and rejoin of a restart, the replay of agents that leave, the run's
+# secret, key and auth files.  Each mutant runs the area constant of its module, as the rounds
+# before: world_service/rules.py and the kernel's twin run ENGINE, orchestrator/commands/*.py and
+# protocol/backend.py CLI, code that serves only a restart SUPERVISION.
+
+SIXTH_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ world_service/service.py: events and view
+    Mutant("service6-left-event-without-its-last-acted-tick", "world_service/service.py",
+           'acted = agent.acted if kind in ("left", "detached") else None',
+           'acted = agent.acted if kind == "detached" else None', SKIPPED, WORLD_SERVICE),
+    Mutant("service6-view-names-the-tick-just-played", "world_service/service.py",
+           "m.View(self.engine.tick, render_map", "m.View(tick, render_map", OFF_BY_ONE, WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/admission.py, control.py, command.py
+    Mutant("admission6-65-workers-expected-at-once", "world_service/admission.py",
+           "if len(self.expected) >= MAX_EXPECTED:", "if len(self.expected) > MAX_EXPECTED:", OFF_BY_ONE,
+           WORLD_SERVICE),
+    Mutant("control6-try-longer-than-its-reply-can-carry", "world_service/control.py",
+           "longest = min(LONGEST_TRY, m.MAX_TABLE_BYTES // 4 // world.batch)",
+           "longest = min(LONGEST_TRY, m.MAX_TABLE_BYTES // 4)", SKIPPED, WORLD_SERVICE),
+    Mutant("control6-try-map-that-does-not-fit-unchecked", "world_service/control.py",
+           "    if start is not None:\n        try:\n"
+           "            world.engine.check_map(start, agents_may_differ=True)  # as play_try will load it\n"
+           "        except ValueError as error:\n"
+           '            raise _refuse(f"control try map: {error}") from None\n', "", SKIPPED, WORLD_SERVICE),
+    Mutant("world-command6-secret-file-ignored", "world_service/command.py",
+           "    run_secret.use_file(args.secret_file)\n    tls.use_files(args, world=True)\n",
+           "    tls.use_files(args, world=True)\n", SKIPPED, WORLD_SERVICE),
+    # ------------------------------------------------------------ world_service/rules.py, _kernel_py.py (ENGINE)
+    Mutant("rules6-a-grid-filled-with-agents-refused", "world_service/rules.py",
+           "agents + cubes <= width * height", "agents + cubes < width * height", OFF_BY_ONE, ENGINE),
+    Mutant("rules6-boolean-rule-value-taken", "world_service/rules.py",
+           'if not isinstance(value, kind) or (f.type != "bool" and isinstance(value, bool)):',
+           "if not isinstance(value, kind):", SKIPPED, ENGINE),
+    Mutant("twin6-diagonal-cube-not-near", "world_service/_kernel_py.py",
+           "(dx * dx + dy * dy <= 2)", "(dx * dx + dy * dy < 2)", OFF_BY_ONE,
+           ("tests/world_service/test_kernel_twin.py",)),
+    # ------------------------------------------------------------ world_service: maps, perception, pettingzoo, picture
+    Mutant("maps6-two-row-map-taken", "world_service/maps.py",
+           "    if width < 3 or height < 3:\n        raise MapError(", "    if width < 3:\n        raise MapError(",
+           SKIPPED, MAPS),
+    Mutant("perception6-absent-slot-decoded-as-parts", "world_service/perception.py",
+           "return np.where(self.raw == ABSENT, ABSENT, parts(self.raw)[i])", "return parts(self.raw)[i]", SKIPPED,
+           PERCEPTION),
+    Mutant("pettingzoo6-options-disagreeing-with-the-map-taken", "world_service/pettingzoo.py",
+           "        if asked is not None and asked != has:\n"
+           '            raise ValueError(f"{name}={asked}, but the map has {name} {has}")\n', "        pass\n",
+           SKIPPED, PERCEPTION),
+    Mutant("picture6-eight-pixel-cells-refused", "world_service/picture.py",
+           "if cell < MIN_CELL:", "if cell <= MIN_CELL:", OFF_BY_ONE, PERCEPTION),
+    # ------------------------------------------------------------ agent_worker: heuristic, registry
+    Mutant("heuristic6-north-west-cube-stepped-east", "agent_worker/heuristic.py",
+           "6: S, 7: W}", "6: S, 7: E}", CONSTANT, HEURISTIC),
+    Mutant("registry6-broken-entry-point-raises-its-own-error", "agent_worker/registry.py",
+           "    try:\n        return found[0].load()\n"
+           "    except Exception as error:  # a third party's import error, reported as a usage error\n"
+           '        raise ValueError(f"learner {name!r} ({found[0].value}) cannot be loaded: {error}") from None\n',
+           "    return found[0].load()\n", SKIPPED, REGISTRY),
+    # ------------------------------------------------------------ qlearning.py, _tabular_py.py, protocol/buffers.py
+    Mutant("qlearning6-pending-update-survives-set-params", "agent_worker/qlearning.py",
+           "        super().set_params(params)\n        self._pending = None\n",
+           "        super().set_params(params)\n", SKIPPED, LEARNERS),
+    Mutant("twin6-frozen-table-scale-ignored", "agent_worker/_tabular_py.py",
+           "pref = row * self._scale", "pref = row", CONSTANT, LEARNERS),
+    Mutant("buffers6-read-only-buffer-taken-for-writing", "protocol/buffers.py",
+           "    if writable and not array.flags.writeable:\n"
+           '        raise ValueError("buffer source array is read-only")\n', "", SKIPPED, LEARNERS),
+    # ------------------------------------------------------------ agent_worker/params.py, worker.py
+    Mutant("params6-read-only-output-taken", "agent_worker/params.py",
+           "    if target.exists() and not os.access(target, os.W_OK):\n"
+           '        raise OutputPathError(f"{option} {path}: exists and is not writable; give another name, or make '
+           'it "\n                              "writable")\n', "", SKIPPED, PARAMS),
+    Mutant("worker6-checkpoint-a-tick-late", "agent_worker/worker.py",
+           "self.ticks - self._checkpointed_at >= self.config.checkpoint_every",
+           "self.ticks - self._checkpointed_at > self.config.checkpoint_every", OFF_BY_ONE, WORKER),
+    # ------------------------------------------------------------ a restart: worker stand_by, rejoin_config, stand_down
+    Mutant("worker6-rejoined-worker-stands-by-no-more", "agent_worker/worker.py",
+           "listen=config.listen, stand_by=config.stand_by)", "listen=config.listen)", SKIPPED, SUPERVISION),
+    Mutant("worker-command6-bad-rejoin-order-ends-the-worker", "agent_worker/command.py",
+           'parser = _Refusing(prog="rejoin", add_help=False)',
+           'parser = argparse.ArgumentParser(prog="rejoin", add_help=False)', SKIPPED, SUPERVISION),
+    Mutant("zenoh-runtime6-idle-standing-by-workers-killed-on-stand-down", "orchestrator/zenoh_runtime.py",
+           "spare = [c for c in (*self._workers.values(), *self._standing_by) if c.process.poll() is None]",
+           "spare = [c for c in self._workers.values() if c.process.poll() is None]", SKIPPED, SUPERVISION),
+    Mutant("zenoh-runtime6-standing-by-workers-never-told-to-rejoin", "orchestrator/zenoh_runtime.py",
+           "        self._standing_by = list(standing_by)\n", "        self._standing_by = []\n", SKIPPED,
+           SUPERVISION),
+    # ------------------------------------------------------------ orchestrator/training.py, zenoh_runtime.py
+    Mutant("training6-hand-agent-resumed-with-the-runs-learner", "orchestrator/training.py",
+           'learner = LearnerSpec.from_dict(agent_info["learner"]) if "learner" in agent_info else config.learner',
+           "learner = config.learner", SKIPPED, TRAINING),
+    Mutant("zenoh-runtime6-new-worker-not-announced", "orchestrator/zenoh_runtime.py",
+           '        self.control("expect", label=label)  # attached as soon as it is ready, not at the next try\n',
+           "", SKIPPED, ZENOH_RUNTIME),
+    # ------------------------------------------------------------ orchestrator/replay.py
+    Mutant("replay6-leave-at-the-rewind-tick-always-kept", "orchestrator/replay.py",
+           "if change.left_at is None or change.left_at < rewound:",
+           "if change.left_at is None or change.left_at <= rewound:", OFF_BY_ONE, REPLAY),
+    Mutant("replay6-leave-in-a-try-taken-out-at-the-next-try", "orchestrator/replay.py",
+           "        self._let_go()\n        tick = self._core().tick\n        everyone",
+           "        tick = self._core().tick\n        everyone", SKIPPED, REPLAY),
+    # ------------------------------------------------------------ orchestrator/curriculum.py, auto_curriculum.py
+    Mutant("curriculum6-continues-found-from-the-working-directory", "orchestrator/curriculum.py",
+           "nearby = path.parent / name", "nearby = Path(name)", CONSTANT, CURRICULUM),
+    Mutant("curriculum6-no-agents-taken", "orchestrator/curriculum.py",
+           '_count(entry, "agents", where, 1)', '_count(entry, "agents", where, 0)', OFF_BY_ONE, CURRICULUM),
+    Mutant("auto6-ends-of-intermediate-success-left-out", "orchestrator/auto_curriculum.py",
+           "if s.low <= v <= s.high]", "if s.low < v < s.high]", OFF_BY_ONE, AUTO_CURRICULUM),
+    Mutant("auto6-column-start-on-a-three-row-grid", "orchestrator/auto_curriculum.py",
+           "across = u[0] < 0.5 or h < 4", "across = u[0] < 0.5 or h < 3", OFF_BY_ONE, AUTO_CURRICULUM),
+    # ------------------------------------------------------------ orchestrator/stats.py, experiments.py
+    Mutant("stats6-odd-df-series-from-one", "orchestrator/stats.py",
+           "term = total = math.cos(theta)", "term = total = 1.0", CONSTANT, STATS),
+    Mutant("experiments6-raw-curve-cut-short", "orchestrator/experiments.py",
+           "try_ticks = math.gcd(total, scale.try_ticks)", "try_ticks = math.gcd(scale.then_ticks, scale.try_ticks)",
+           CONSTANT, EXPERIMENTS),
+    Mutant("experiments6-one-seed-n-counts-the-seeds", "orchestrator/experiments.py",
+           '"ci95": ci, "n": interval.n,', '"ci95": ci, "n": len(values),', CONSTANT, EXPERIMENTS),
+    # ------------------------------------------------------------ orchestrator/experiment_run.py, sweep.py, tracking.py
+    Mutant("experiment-run6-merge-over-finished-results", "orchestrator/experiment_run.py",
+           '    if (Path(out) / "results.json").exists():\n'
+           '        raise UsageError(f"--out {out}: holds the results of an earlier run; choose another --out")\n',
+           "", SKIPPED, EXPERIMENT_RUN),
+    Mutant("sweep6-merge-of-another-experiments-folder", "orchestrator/sweep.py",
+           "        if settings_json(f.settings) != settings_json(joined.settings):\n"
+           '            raise UsageError(f"merge: {f.path} holds another experiment or other settings than '
+           '{files[0].path}")\n', "", SKIPPED, SWEEP),
+    Mutant("tracking6-agents-and-rate-swapped", "orchestrator/tracking.py",
+           "self.add(Point(curve.ticks[i], mean, fusions, agents, rate))",
+           "self.add(Point(curve.ticks[i], mean, fusions, rate, agents))", SWAPPED, TRACKING),
+    # ------------------------------------------------------------ the command line: commands/*.py, job_setup ...
+    Mutant("cli6-interrupted-run-exits-0", "orchestrator/commands/train.py",
+           'f"continue with the same command and --resume {training.params}")\n        return EXIT_INTERRUPTED',
+           'f"continue with the same command and --resume {training.params}")\n        return 0', CONSTANT, CLI),
+    Mutant("cli6-watch-once-never-ends", "orchestrator/commands/services.py",
+           "                    if args.once:\n                        break\n", "", SKIPPED, CLI),
+    Mutant("cli6-evaluate-random-and-heuristic-together-taken", "orchestrator/commands/evaluate.py",
+           "args.heuristic != 1:", "args.heuristic < 1:", SKIPPED, CLI),
+    Mutant("cli6-long-thin-map-parsed-and-played", "orchestrator/commands/common.py",
+           "if width > MAX_GRID_SIDE or height > MAX_GRID_SIDE or width * height > MAX_GRID_CELLS:",
+           "if width > MAX_GRID_SIDE and height > MAX_GRID_SIDE or width * height > MAX_GRID_CELLS:", SKIPPED, CLI),
+    Mutant("job-setup6-window-of-the-whole-run-refused", "orchestrator/job_setup.py",
+           "elif window > curriculum.total_ticks:", "elif window >= curriculum.total_ticks:", OFF_BY_ONE, CLI),
+    Mutant("checks6-memory-limit-read-in-mebibytes", "orchestrator/checks.py",
+           "if need > limit_gb * 2**30:", "if need > limit_gb * 2**20:", CONSTANT, CLI),
+    Mutant("progress6-resumed-work-counted-in-the-rate", "orchestrator/progress.py",
+           "rate = (done - self.done_before) / (now - self.start)", "rate = done / (now - self.start)", SKIPPED,
+           CLI),
+    Mutant("backend6-false-forces-the-twins", "protocol/backend.py",
+           '("", "0", "false", "no")', '("", "0", "no")', CONSTANT, CLI),
+    # ------------------------------------------------------------ orchestrator/configs.py, jobs.py (API)
+    Mutant("configs6-evaluation-seed-0-by-default", "orchestrator/configs.py",
+           "DEFAULT_EVALUATION_SEED = 1000", "DEFAULT_EVALUATION_SEED = 0", CONSTANT, API),
+    Mutant("jobs6-run-folder-without-the-params-suffix", "orchestrator/jobs.py",
+           'else Path(f"{job.out}.run")', 'else Path(job.out).with_suffix(".run")', CONSTANT, API),
+    # ------------------------------------------------------------ protocol: secret, tls, session
+    Mutant("secret6-run-secret-file-written-readable-by-all", "protocol/secret.py",
+           '    fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")  # mode 0600\n'
+           '    with os.fdopen(fd, "w", encoding="ascii") as out:\n',
+           '    temporary = path.with_name(f".{path.name}.new")\n'
+           '    with open(temporary, "w", encoding="ascii") as out:\n', SKIPPED, SESSION),
+    Mutant("tls6-group-readable-key-taken", "protocol/tls.py",
+           "found.key.stat().st_mode & (stat.S_IRWXG | stat.S_IRWXO)", "found.key.stat().st_mode & stat.S_IRWXO",
+           SKIPPED, SESSION),
+    Mutant("session6-auth-dictionary-left-behind", "protocol/session.py",
+           "    finally:\n        if dictionary is not None:\n            dictionary.unlink()\n", "", SKIPPED, SESSION),
+    # ------------------------------------------------------------ protocol: messages, inbox
+    Mutant("messages6-rejoin-of-64-arguments-refused", "protocol/messages.py",
+           "len(args) > 64", "len(args) >= 64", OFF_BY_ONE, PROTOCOL),
+    Mutant("messages6-tables-held-to-the-message-limit", "protocol/messages.py",
+           "limit = max((t.MAX_BYTES for t in accepted), default=MAX_MESSAGE_BYTES)",
+           "limit = min((t.MAX_BYTES for t in accepted), default=MAX_MESSAGE_BYTES)", SWAPPED, PROTOCOL),
+    Mutant("inbox6-deadlines-unseen-while-blocked", "protocol/inbox.py",
+           "time.monotonic() - since >= self.period", "since - time.monotonic() >= self.period", SWAPPED, PROTOCOL),
+)
+
 ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND,
-                                        "4": FOURTH_ROUND, "5": FIFTH_ROUND}
-MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND + FIFTH_ROUND
+                                        "4": FOURTH_ROUND, "5": FIFTH_ROUND, "6": SIXTH_ROUND}
+MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND + FIFTH_ROUND + SIXTH_ROUND
