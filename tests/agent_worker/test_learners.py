@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from agent_worker.learners import DEFAULT_ALPHA, DEFAULT_BETA, Olpomdp, TabularPolicy, UniformRandom
-from agent_worker.registry import LearnerSpec, make_learner
+from agent_worker.registry import LearnerSpec, available, make_learner
 from protocol.draws import Stream, key, uniform
 
 
@@ -246,8 +246,30 @@ def test_q_learning_drops_the_last_transition_of_a_try_when_the_next_begins():
     expected = np.zeros((1, 256, 4))
     expected[0, 5, action] = 0.1  # alpha * (r + gamma * max Q(s') - Q(s, a)), every Q zero
     assert np.array_equal(within.get_params(), expected)
+    # Tables set between two ticks (a policy_set, a resume) drop the pending update too: it
+    # belonged to the table that was replaced.
+    given = np.random.default_rng(3).normal(size=(1, 256, 4))
+    within.observe(np.array([1.0]))
+    within.set_params(given)
+    within.act(np.array([9]), 2)
+    assert np.array_equal(within.get_params(), given)
 
 
 def test_a_learners_unknown_option_is_refused_by_name():
     with pytest.raises(ValueError, match=r"learner 'olpomdp': bad options \{'gamma': 1\}"):
         make_learner(LearnerSpec("olpomdp", {"gamma": 1}), 1, np.array([1], dtype=np.uint64), 0)
+
+
+def test_a_third_party_learner_that_cannot_be_loaded_is_refused_by_name(tmp_path, monkeypatch):
+    """An installed entry point whose module fails to import: a usage error naming the learner
+    and its entry point, not the third party's own traceback."""
+    (tmp_path / "broken_learner.py").write_text("import no_such_dependency_of_igrl\n")
+    info = tmp_path / "broken_learner-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-learner\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[igrl.learners]\nbroken = broken_learner:make\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert "broken" in available()
+    with pytest.raises(ValueError, match=r"^learner 'broken' \(broken_learner:make\) cannot be loaded: "
+                                         r"No module named 'no_such_dependency_of_igrl'$"):
+        make_learner(LearnerSpec("broken"), 1, [0], [0])

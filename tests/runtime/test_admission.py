@@ -155,10 +155,16 @@ def test_a_worker_killed_by_hand_is_a_leave_and_the_world_goes_on(procs, session
     watcher.event("attached")
     other = HandAgent(session, watcher, 1)
     worker.process.kill()
-    assert watcher.event("left", agent=0).reason == "its worker is gone"
+    left = watcher.event("left", agent=0)
+    assert left.reason == "its worker is gone" and left.acted is None  # it never acted
     assert attached(watcher) == {other.id: True}
     played = asked(session, watcher, "try", ticks=2)
+    ticks = []
     for _ in range(2):
-        other.answer(other.next(), NORTH)
+        ticks.append(other.next())
+        other.answer(ticks[-1], NORTH)
     result = played()
     assert result["agents"] == [other.id] and len(np.frombuffer(result["fusions"], "<u4")) == 2
+    other.leave()  # a leave carries the last tick whose action the world took: where a replay takes it out
+    asked(session, watcher, "try", ticks=1)()
+    assert watcher.event("left", agent=other.id).acted == ticks[-1].tick

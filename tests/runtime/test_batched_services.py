@@ -118,6 +118,29 @@ def test_control_arguments_are_checked_strictly_and_counted(procs, session, endp
     assert status["rejections"] == {"field": 1} and status["tick"] == 0
 
 
+def test_at_most_64_workers_are_expected_and_a_try_is_as_long_as_its_reply_can_carry(procs, session, endpoint):
+    """docs/protocol.md, control: `expect` at most 64 at once; a `try`'s reply carries its B x
+    ticks fusion counts (4 bytes each) in at most 2**26 bytes, so at B = 16 it is at most 2**20
+    ticks long."""
+    run = "limits"
+    start_world(procs, run, endpoint, "--batch", "16")
+    watcher = Watcher(session, run)
+    watcher.wait_world()
+
+    def refused(op: str, **args) -> str:
+        (reply,) = session.get(watcher.keys.control, payload=m.encode(m.Control(op, args)), timeout=10)
+        answer = m.decode(reply.ok.payload.to_bytes(), m.Done, m.Failed)
+        assert isinstance(answer, m.Failed), (op, args, answer)
+        return answer.reason
+
+    for i in range(64):
+        watcher.control("expect", label=f"coming-{i}")
+    assert "64 workers are expected already" in refused("expect", label="one-too-many")
+    assert "ticks" in refused("try", ticks=2**20 + 1)
+    status = watcher.control("status")
+    assert status["rejections"] == {"field": 2} and status["tick"] == 0
+
+
 def test_a_join_never_made_ready_gives_its_cell_back_within_two_seconds(procs, session, endpoint):
     run = "pending"
     start_world(procs, run, endpoint, "--width", "3", "--height", "3", "--cubes", "0")

@@ -16,7 +16,10 @@ import numpy as np
 from agent_worker import params
 from agent_worker.params import PolicyTables
 from protocol import messages as m
+from protocol import secret as run_secret
+from protocol.keys import Keys
 from protocol.provenance import provenance, version
+from protocol.session import ANY_LOOPBACK_PORT, open_session
 from tests.runtime.conftest import Watcher, start_worker, start_world
 from tests.runtime.hand_agent import rejections
 
@@ -236,6 +239,20 @@ def test_igrl_watch_shows_metrics_and_the_grid(procs, session, endpoint):
                               "--cubes", "7"], capture_output=True, text=True, timeout=60)
     assert refused.returncode == 2 and "7 cubes do not fit the inner cells of 5x4" in refused.stderr
 
+
+
+def test_a_world_given_a_secret_file_answers_only_sessions_that_know_the_secret(procs, endpoint, tmp_path):
+    """`igrl world --secret-file F` (docs/security.md): the world's session is authenticated by
+    the file's secret; a session without it opens no link and is never answered."""
+    secret = run_secret.new_secret()
+    start_world(procs, "secret", endpoint, "--secret-file", str(run_secret.write_file(tmp_path / "secret", secret)))
+    with open_session([ANY_LOOPBACK_PORT], [endpoint], secret=secret) as knowing:
+        watcher = Watcher(knowing, "secret")
+        watcher.wait_world()
+        assert watcher.control("status")["tick"] == 0
+    with open_session([ANY_LOOPBACK_PORT], [endpoint], secret=None) as stranger:
+        asked = stranger.get(Keys("secret").control, payload=m.encode(m.Control("status", {})), timeout=3)
+        assert [reply for reply in asked] == [] and list(stranger.info.peers_zid()) == []
 
 
 def test_watch_and_attach_with_no_world_there_say_so_in_one_line(endpoint):

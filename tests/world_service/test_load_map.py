@@ -45,3 +45,13 @@ def test_a_cube_on_any_border_cell_is_refused(text, where):
 def test_a_ragged_line_is_located_at_its_first_missing_column():
     with pytest.raises(MapError, match=r"^<map>:2:3: ragged line: 2 characters where the first line has 4"):
         parse_map("....\n..\n....\n")
+
+
+@pytest.mark.parametrize("text, size", [("......\n.Y..B.\n", "6x2"), ("..\n..\n..\n..\n", "2x4"),
+                                        ("...\n...\n...\n", None)])
+def test_a_map_is_at_least_three_cells_each_way(text, size):
+    if size is None:
+        assert parse_map(text).width == 3
+        return
+    with pytest.raises(MapError, match=f"^m:1:1: the map is {size}; it must be at least 3x3$"):
+        parse_map(text, "m")

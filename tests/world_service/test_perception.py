@@ -6,7 +6,7 @@ import pytest
 from tests.helpers import world_of
 from world_service.engine import CubeWorld
 from world_service.maps import Placement, WorldMap
-from world_service.perception import direction4, perceive, raw_index, sector8
+from world_service.perception import ABSENT, direction4, perceive, raw_index, sector8
 
 
 def lone_agent_with_cube(dx, dy, colour=0):
@@ -121,3 +121,14 @@ def test_batched_perception_is_per_world():
     for b in range(32):
         single = CubeWorld.from_map(world.snapshot(b), [0])
         assert perceive(single).raw[0].tolist() == batched[b].tolist()
+
+
+def test_an_agent_slot_not_in_the_world_is_absent_in_every_part():
+    world = world_of("......\n.YybB.\n......\n", 0)
+    world.add_agent(0)
+    world.remove_agent(1)  # a gap in the ids: slot 1 is no agent's
+    p = perceive(world)
+    assert p.raw[0].tolist()[1] == ABSENT and p.raw[0, 0] != ABSENT and p.raw[0, 2] != ABSENT
+    for part in ("oa", "cy", "cb", "ny", "nb"):
+        assert getattr(p, part)[0, 1] == ABSENT, part
+        assert 0 <= getattr(p, part)[0, 0] < 8, part

@@ -220,6 +220,11 @@ def test_rgb_array_is_a_picture_of_the_grid():
     after = environment.render()
     assert after.shape == image.shape and not np.array_equal(after, image)
     assert centre(after, 2, 1, 20) == BACKGROUND  # the fused cubes left (seed 0 puts them back elsewhere)
+    smallest = parallel_env(map=NEAR_FUSION, render_mode="rgb_array", cell_pixels=8)  # MIN_CELL: the smallest
+    smallest.reset(seed=0)
+    tiny = smallest.render()
+    assert tiny.shape == (7 * 8, 7 * 8, 3)
+    assert [centre(tiny, x, 1, 8) for x in range(6)] == [BACKGROUND, yellow, yellow, blue, blue, BACKGROUND]
 
 
 def test_rgb_array_frames_follow_the_state_and_keep_their_shape():

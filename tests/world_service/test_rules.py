@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
+from protocol.seeds import world_seeds
 from tests.helpers import step_names, world_of
+from world_service.engine import CubeWorld
 from world_service.maps import render_map
 from world_service.perception import perceive
-from world_service.rules import Rules
+from world_service.rules import Rules, fits
 
 SIX_BY_THREE = """
     ......
@@ -320,3 +322,31 @@ def test_bad_actions_are_refused_and_change_nothing():
     with pytest.raises(ValueError):
         world.step(np.array([[1, 3, 2]]))  # one action too many
     assert rendered(world) == SIX_BY_THREE.replace(" ", "").lstrip("\n") and world.tick == 0
+
+
+def test_random_placement_fits_a_grid_filled_to_its_last_cell_and_no_more():
+    """`fits`: cubes on inner cells only, and every object on a cell of its own; a grid filled
+    to its last cell is placed, one object more is refused."""
+    assert fits(3, 3, 8, 1) and not fits(3, 3, 9, 1) and not fits(3, 3, 7, 2)
+    assert fits(4, 4, 12, 4) and not fits(4, 4, 11, 5)
+    world = CubeWorld(3, 3, world_seeds(4, 20), [0, 1] * 4, [0])
+    world.place_randomly()
+    for b in range(20):
+        assert "." not in rendered(world, b).replace("\n", "")  # every cell taken
+        assert rendered(world, b)[5] == "y"  # the cube on the one inner cell: row 1, column 1
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"fusion_reward": True}, "rule fusion_reward must be a float, got True"),
+    ({"respawn_delay": False}, "rule respawn_delay must be a int, got False"),
+    ({"respawn_delay": 1.5}, "rule respawn_delay must be a int, got 1.5"),
+    ({"fusion_needs_both_agent_colours": 1}, "rule fusion_needs_both_agent_colours must be a bool, got 1"),
+    ({"respawn_delay": -1}, "respawn_delay must be >= 0, got -1"),
+    ({"fusion_delay": 2}, "unknown rule fusion_delay; the rules are fusion_needs_both_agent_colours, fusion_reward, "
+                          "respawn_delay"),
+])
+def test_rules_as_data_refuse_a_wrong_type_by_name_booleans_not_numbers(data, message):
+    with pytest.raises(ValueError) as refused:
+        Rules.from_dict(data)
+    assert str(refused.value) == message
+    assert Rules.from_dict({"fusion_reward": 2, "respawn_delay": 3}) == Rules(fusion_reward=2, respawn_delay=3)
