@@ -3,12 +3,21 @@
 import argparse
 import os
 import re
+import subprocess
 
 import numpy as np
 import pytest
 
 from agent_worker import command
-from agent_worker.params import ParamsFileError, PolicyTables, load, save, write_atomically
+from agent_worker.params import (
+    OutputPathError,
+    ParamsFileError,
+    PolicyTables,
+    check_output,
+    load,
+    save,
+    write_atomically,
+)
 
 
 def tables(replicas=2, agents=2):
@@ -134,3 +143,25 @@ def test_outputs_follow_the_umask(tmp_path, umask):
         os.umask(previous)
     for name in ("a.json", "p.npz"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_an_output_file_that_exists_and_is_not_writable_is_refused_before_any_work(tmp_path):
+    """check_output (every --out, --checkpoint): a file there already that this user may not
+    write is refused by name, not overwritten by the atomic rename at the end.  As root, whom
+    file modes do not stop, the file is made immutable (chattr +i) instead."""
+    target = tmp_path / "p.npz"
+    save(target, tables())
+    as_root = os.geteuid() == 0
+    if as_root and subprocess.run(["chattr", "+i", str(target)], capture_output=True).returncode != 0:
+        pytest.skip("root, on a file system without chattr +i: no file here is unwritable to this user")
+    if not as_root:
+        target.chmod(0o444)
+    try:
+        with pytest.raises(OutputPathError, match=re.escape(f"--out {target}: exists and is not writable")):
+            check_output(str(target), "--out")
+    finally:
+        if as_root:
+            subprocess.run(["chattr", "-i", str(target)], check=True)
+        else:
+            target.chmod(0o644)
+    assert check_output(str(target), "--out") == target  # writable again: taken

@@ -34,7 +34,7 @@ def test_a_worker_whose_world_is_gone_rejoins_the_next_one_as_ordered(procs, end
     assert watcher.event("attached").label == "first"
     os.killpg(world.process.pid, signal.SIGKILL)
     world.process.wait()
-    start_world(procs, RUN, endpoint)  # the orders go through it (the peers' links are the world's)
+    world = start_world(procs, RUN, endpoint)  # the orders go through it (the peers' links are the world's)
     watcher.wait_world()
 
     refused = order(session, "w", ["--run", RUN, "--colour", "purple"])
@@ -48,6 +48,13 @@ def test_a_worker_whose_world_is_gone_rejoins_the_next_one_as_ordered(procs, end
     attached = watcher.event("attached")
     assert (attached.label, attached.colour, attached.agent) == ("second", 1, 0)
     assert worker.process.poll() is None
+
+    os.killpg(world.process.pid, signal.SIGKILL)  # and again: a rejoined worker stands by when its world goes
+    world.process.wait()
+    start_world(procs, RUN, endpoint)
+    watcher.wait_world()
+    assert isinstance(order(session, "w", ["--run", RUN, "--colour", "yellow", "--label", "third"]), m.Done)
+    assert watcher.event("attached").label == "third"
 
     token.undeclare()  # no orchestrator any more: once the world goes, the worker does not wait long
     watcher.control("shutdown")

@@ -36,13 +36,19 @@ def test_join_play_leave(procs, session, endpoint, tmp_path):
     start_world(procs, run, endpoint)
     watcher = Watcher(session, run)
     watcher.wait_world()
-    yellow = start_worker(procs, run, endpoint, "yellow", "y", "--checkpoint", str(tmp_path / "a{agent}.npz"))
+    yellow = start_worker(procs, run, endpoint, "yellow", "y", "--checkpoint", str(tmp_path / "a{agent}.npz"),
+                          "--checkpoint-every", "6")
     assert watcher.event("attached").label == "y"
     blue = start_worker(procs, run, endpoint, "blue", "b", "--checkpoint", str(tmp_path / "a{agent}.npz"))
     assert watcher.event("attached").label == "b"
     watcher.control("configure", width=6, height=3, cubes=[0, 1])
     result = watcher.control("try", ticks=6, map=ONE_PUSH)
     assert result["ticks"] == 6 and len(result["fusions"]) == 6 * 4 and result["missed"] == 0
+    due = time.monotonic() + 10  # yellow checkpoints once it has acted --checkpoint-every ticks, not one later
+    while not (tmp_path / "a0.npz").exists() and time.monotonic() < due:
+        time.sleep(0.05)
+    assert params.load(tmp_path / "a0.npz").meta["ticks_acted"] == 6
+    assert not (tmp_path / "a1.npz").exists()  # blue's every 10,000 ticks (the default)
     status = watcher.control("status")
     assert [(a["agent"], a["colour"], a["attached"]) for a in status["agents"]] == [(0, 0, True), (1, 1, True)]
     blue.process.send_signal(signal.SIGTERM)  # the worker leaves: checkpoint, Leave, exit 0
