@@ -17,6 +17,7 @@ import pytest
 
 from agent_worker import params
 from agent_worker.params import PolicyTables, load
+from agent_worker.registry import LearnerSpec
 from orchestrator import cli
 from orchestrator.curriculum import load_curriculum
 from orchestrator.inprocess import InProcessRuntime
@@ -277,6 +278,31 @@ def test_a_resume_recreates_the_gap_an_agent_that_left_leaves_in_the_ids(tmp_pat
     assert [a["id"] for a in resumed.tables.meta["agents"]] == [0, 2]
     assert np.array_equal(resumed.tables.theta, whole.tables.theta)
     assert resumed.curve.efficiency == whole.curve.efficiency
+
+
+def test_a_resume_gives_an_agent_attached_by_hand_its_own_learner_back(tmp_path):
+    """An agent the world took in by hand with a learner of its own (Q-learning here, the run's
+    OLPOMDP) is checkpointed with it and resumed with it: the resumed run ends as the whole one."""
+    curriculum = tmp_path / "c.toml"
+    curriculum.write_text("[[experiment]]\nticks = 20\ntries = 30\nrandom = { width = 6, height = 6 }\n"
+                          "agents = 2\ncubes = 2\n")
+    config = RunConfig(load_curriculum(curriculum), seed=3, batch=2, window=100, checkpoint=tmp_path / "c.npz",
+                       checkpoint_every=100)
+    own = LearnerSpec("qlearning", {"alpha": 0.5})
+
+    class Joining(InProcessRuntime):
+        def run_try(self, ticks, start, place=True):
+            if self.tick == 200 and 2 not in self.steps:
+                self.add_agent(1, own, None, {"attached_by": "hand"})
+            return super().run_try(ticks, start, place)
+
+    checkpoints: list[PolicyTables] = []
+    whole = train(config, lambda *a: Joining(world_seeds(a[0], a[1], a[2]), a[3]), on_checkpoint=checkpoints.append)
+    after = next(c for c in checkpoints if c.meta["ticks"] > 200)
+    assert after.meta["agents"][2]["learner"] == own.as_dict()
+    resumed = train(config, resume=after)
+    assert [a["learner"] for a in resumed.tables.meta["agents"]] == [config.learner.as_dict()] * 2 + [own.as_dict()]
+    assert np.array_equal(resumed.tables.theta, whole.tables.theta)
 
 
 def test_a_checkpoint_is_taken_at_the_end_of_the_try_that_reaches_every_checkpoint_every_ticks(tmp_path):

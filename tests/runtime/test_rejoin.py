@@ -9,11 +9,14 @@ import os
 import signal
 import time
 
+from agent_worker.registry import LearnerSpec
 from agent_worker.worker import ORPHANED_AFTER
+from orchestrator.zenoh_runtime import RuntimeFailure, ZenohRuntime
 from protocol import messages as m
 from protocol.keys import Keys
-from protocol.session import ask
+from protocol.session import ask, free_loopback_endpoint
 from tests.runtime.conftest import Watcher, start_world
+from world_service.rules import Rules
 
 RUN = "rejoin"
 
@@ -75,3 +78,38 @@ def test_a_worker_standing_by_with_no_orchestrator_exits(procs, endpoint, sessio
     assert worker.process.wait(ORPHANED_AFTER + 10) == 1
     assert ORPHANED_AFTER <= time.monotonic() - gone
     assert "no order to rejoin came" in worker.log.read_text()
+
+
+def runtime_on(endpoint: str, run_dir, **options) -> ZenohRuntime:
+    """A runtime of the run on `endpoint`, retried while the world before it still holds the port."""
+    for attempt in range(5):
+        try:
+            return ZenohRuntime("handover", 1, Rules(), run_dir, endpoint, **options)
+        except RuntimeFailure:
+            if attempt == 4:
+                raise
+            time.sleep(1.0)
+
+
+def test_a_worker_handed_over_and_not_yet_given_an_agent_is_handed_over_again_by_a_second_death(tmp_path):
+    """A death while the restarted runtime is still giving the survivors their agents: those not
+    told yet stand by on, and the next runtime gives them their agents (no new process)."""
+    endpoint = free_loopback_endpoint()
+    first = runtime_on(endpoint, tmp_path)
+    first.configure(6, 6, [0, 1])
+    first.add_agent(0, LearnerSpec("olpomdp"))
+    spare = first.stand_down()
+    assert len(spare) == 1 and spare[0].process.poll() is None
+    second = runtime_on(endpoint, tmp_path, secret=first.secret, standing_by=spare, labels_from=first.launched)
+    again = second.stand_down()  # died before it told the worker anything
+    assert again == spare and spare[0].process.poll() is None
+    third = runtime_on(endpoint, tmp_path, secret=first.secret, standing_by=again, labels_from=second.launched)
+    try:
+        third.configure(6, 6, [0, 1])
+        assert third.add_agent(0, LearnerSpec("olpomdp")) == 0
+        assert sorted(c.name for c in third.processes.children) == ["agent-handover-0", "world"]  # no new worker
+        assert third.run_try(20, None).shape == (1, 20)
+    finally:
+        third.close()
+    assert spare[0].process.wait(10) == 0
+    assert spare[0].log.read_text().count("standing by as") == 1  # through both deaths, then it played
