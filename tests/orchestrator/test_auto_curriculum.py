@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from orchestrator import api
+from orchestrator.auto_curriculum import AutoSettings, Teacher
 from orchestrator.curriculum import (
     CurriculumError,
     chosen,
@@ -24,7 +25,7 @@ from orchestrator.evaluation import Population, evaluate
 from orchestrator.jobs import auto_paths
 from orchestrator.runtime import in_process
 from orchestrator.training import Interrupted, RunConfig, run_curriculum, train
-from world_service.maps import parse_map
+from world_service.maps import parse_map, render_map
 
 
 def auto(tries: int, agents: int = 2, cubes: int = 2, then: int = 0, grown: int = 0, **settings) -> dict:
@@ -145,3 +146,31 @@ def test_igrl_train_writes_the_choices_and_their_figure_beside_the_params(tmp_pa
     assert picture.read_bytes()[:4] == b"\x89PNG"
     replayed = api.train(api.TrainConfig(curriculum=str(toml), batch=2, seed=4))
     assert np.array_equal(trained.tables.theta, replayed.tables.theta)
+
+
+def test_a_start_next_to_a_fusion_on_a_three_row_grid_lies_along_a_row():
+    """On a grid of 3 rows a column has no room for an agent behind each cube: every first start
+    (whatever the seed draws) lies along the middle row, its objects on the grid."""
+    for seed in range(24):
+        first = Teacher(AutoSettings(8, 3), (0, 1), (0, 1), seed).start(0)
+        assert {c.y for c in first.cubes} == {1} and all(0 <= a.y < 3 and 0 <= a.x < 8 for a in first.agents)
+
+
+def second_round(first_success: float) -> list[str]:
+    """The starts of round 2 once round 1's first start measured `first_success`, the others 0."""
+    teacher = Teacher(AutoSettings(8, 8, tries_per_start=1, new_starts=4, old_starts=0, low=0.25, high=0.75),
+                      (0, 1), (0, 1), 7)
+    starts = []
+    for i in range(8):
+        starts.append(render_map(teacher.start(i * 20)))
+        teacher._measured(first_success if i == 0 else 0.0)
+    assert [e["round"] for e in teacher.record] == [0] * 4 + [1] * 4
+    return starts[4:]
+
+
+def test_a_start_measured_at_either_end_of_low_high_is_one_to_move_back_from():
+    """docs/curriculum.md: the starts kept to move back from are those whose success lies in
+    [low, high], both ends included; with none there, the round's starts come from the same sources."""
+    inside = second_round(0.5)
+    assert second_round(0.25) == inside and second_round(0.75) == inside
+    assert second_round(0.0) != inside

@@ -1,9 +1,11 @@
 """The igrl command line, run as a user would: real subprocesses, tiny budgets."""
 
 import json
+import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -157,3 +159,20 @@ def test_seeds_are_lists_and_ranges_with_both_ends():
     from orchestrator.commands.experiment import seeds_of
 
     assert seeds_of("1-3,7") == [1, 2, 3, 7] and seeds_of("5") == [5] and seeds_of("0-0") == [0]
+
+
+def test_ctrl_c_of_igrl_train_exits_130_and_says_how_to_go_on(tmp_path):
+    """docs/cli.md, exit statuses: 130 for an interrupted run, its checkpoint written first."""
+    out = tmp_path / "p.npz"
+    proc = subprocess.Popen([str(IGRL), "train", "--ticks", "2000000", "--try-ticks", "1000", "--size", "5",
+                             "--batch", "4", "--checkpoint-every", "1000", "--quiet", "--out", str(out)],
+                            stderr=subprocess.PIPE, text=True)
+    due = time.monotonic() + 60
+    while not out.exists():
+        assert time.monotonic() < due and proc.poll() is None, "no checkpoint"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1].endswith(f"continue with the same command and --resume {out}")
+    assert params_file.load(out).meta["complete"] is False

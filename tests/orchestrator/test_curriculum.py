@@ -39,6 +39,8 @@ def write(tmp_path, text):
     ("[[experiment]]\nticks=3\ntries=1\nmap='''\n...\n.Y.\n...\n'''\nagents=4\n",
      "experiment 1: 'agents' and 'cubes' go with 'random'; a map brings its own"),
     ("[[experiment]]\nticks=3\ntries=1\nrandom={width=5,height=5}\nspeed=3\n", "unknown key\\(s\\) speed"),
+    ("[[experiment]]\nticks=3\ntries=1\nrandom={width=5,height=5}\nagents=0\ncubes=2\n",
+     "experiment 1: 'agents' must be an integer >= 1, got 0"),
     ("[[experiment]\nticks=3", "not valid TOML"),
 ])
 def test_errors_name_the_place(tmp_path, text, message):
@@ -77,3 +79,19 @@ def test_a_shipped_curriculum_written_back_reads_as_itself(name):
     """to_toml (how a run records its curriculum) keeps every experiment, the group's growth too."""
     curriculum = load_curriculum(name)
     assert parse_curriculum(tomllib.loads(to_toml(curriculum)), "again").experiments == curriculum.experiments
+
+
+def test_continues_finds_a_file_next_to_the_curriculum_from_any_working_directory(tmp_path, monkeypatch):
+    folder = tmp_path / "curricula"
+    folder.mkdir()
+    (folder / "base.toml").write_text("[[experiment]]\nticks=4\ntries=2\nrandom={width=5,height=5}\n"
+                                      "agents=2\ncubes=2\n")
+    (folder / "more.toml").write_text('continues = "base.toml"\n[[experiment]]\nticks=7\ntries=3\n'
+                                      "random={width=6,height=6}\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "base.toml").write_text("[[experiment]]\nticks=99\ntries=1\nrandom={width=9,height=9}\n"
+                                         "agents=4\ncubes=4\n")  # a file of the same name where igrl runs
+    monkeypatch.chdir(elsewhere)
+    played = load_curriculum(folder / "more.toml").experiments
+    assert [(e.ticks, e.tries, e.width) for e in played] == [(4, 2, 5), (7, 3, 6)]

@@ -75,6 +75,10 @@ def test_shares_merged_equal_one_run(one_process, tmp_path):
     assert merged["merged_from"] == [str(s) for s in shares] and merged["figures"]
     for name in ("summary.txt", "results.csv", "command.txt", "seeds.json", "curriculum.toml", "table2.png"):
         assert (tmp_path / "merged" / name).stat().st_size > 0, name
+    written = (tmp_path / "merged" / "results.json").read_bytes()
+    over = igrl("experiment", "merge", *shares, "--out", tmp_path / "merged", check=False)  # finished results there
+    assert over.returncode == 2 and "holds the results of an earlier run" in over.stderr
+    assert (tmp_path / "merged" / "results.json").read_bytes() == written
 
     missing = igrl("experiment", "merge", *shares[:2], "--out", tmp_path / "partial", check=False)
     assert missing.returncode == 2 and "is a share missing" in missing.stderr
