@@ -1,6 +1,7 @@
 """The igrl command line, run as a user would: real subprocesses, tiny budgets."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -13,6 +14,7 @@ import pytest
 
 from agent_worker import params as params_file
 from orchestrator import api
+from protocol.session import free_loopback_endpoint
 
 IGRL = Path(sys.executable).with_name("igrl")
 
@@ -176,3 +178,19 @@ def test_ctrl_c_of_igrl_train_exits_130_and_says_how_to_go_on(tmp_path):
     assert proc.returncode == 130, stderr
     assert stderr.strip().splitlines()[-1].endswith(f"continue with the same command and --resume {out}")
     assert params_file.load(out).meta["complete"] is False
+
+
+def test_igrl_watch_once_prints_one_line_of_a_running_world_and_ends(tmp_path):
+    endpoint = free_loopback_endpoint()
+    world = subprocess.Popen([sys.executable, "-m", "world_service", "--run", "watched-once", "--listen", endpoint,
+                              "--free-run", "20"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+    try:
+        once = subprocess.run([str(IGRL), "watch", "watched-once", "--connect", endpoint, "--once"],
+                              capture_output=True, text=True, timeout=30)  # a watch that never ends fails here
+        assert once.returncode == 0, once.stderr
+        lines = once.stdout.strip().splitlines()
+        assert len(lines) == 1 and "ticks/s, 0 agents" in lines[0], once.stdout
+    finally:
+        os.killpg(world.pid, signal.SIGKILL)
+        world.wait()
