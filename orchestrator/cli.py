@@ -16,12 +16,9 @@ from world_service.maps import MapError
 
 from .checks import UsageError
 from .commands import evaluate, experiment, inspect, replay, services, train
+from .commands.common import EXIT_INTERRUPTED, EXIT_RUNTIME, EXIT_USAGE
 from .curriculum import CurriculumError
 from .zenoh_runtime import RuntimeFailure
-
-EXIT_USAGE = 2
-EXIT_RUNTIME = 1
-EXIT_INTERRUPTED = 130
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):

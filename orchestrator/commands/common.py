@@ -13,7 +13,11 @@ from world_service.maps import MapError, WorldMap, parse_map
 from ..checks import DEFAULT_MEMORY_LIMIT_GB, MAX_GRID_CELLS, MAX_GRID_SIDE, check_grid, finite_json, read_text
 
 __all__ = ["add_rules_arguments", "rules_from", "read_map", "emit", "add_seed", "plural", "add_population",
-           "add_memory_limit", "grid_of"]
+           "add_memory_limit", "grid_of", "EXIT_RUNTIME", "EXIT_USAGE", "EXIT_INTERRUPTED"]
+
+EXIT_RUNTIME = 1  # the exit statuses of docs/cli.md
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
 
 def read_map(source: str) -> WorldMap:

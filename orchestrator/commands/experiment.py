@@ -18,9 +18,7 @@ from ..checks import UsageError
 from ..experiment_run import ExperimentConfig, merge_experiments, run_experiment, summary
 from ..figures import draw
 from ..sweep import Share
-from .common import emit
-
-EXIT_INTERRUPTED = 130
+from .common import EXIT_INTERRUPTED, emit
 
 NAMES = (*ex.NAMES, "merge", "replot")
 ABOUT = """experiments (budgets per seed; times of one process on a 2-core machine, docs/results.md; --jobs

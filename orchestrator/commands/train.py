@@ -31,10 +31,19 @@ from ..jobs import ParamsNotSaved, Reporter, Training, run_dir_of
 from ..progress import Progress
 from ..supervision import DEFAULT_MAX_RESTARTS, Unrecoverable
 from ..training import DEFAULT_TRY_TICKS, Curve
-from .common import add_memory_limit, add_population, add_rules_arguments, add_seed, emit, grid_of, plural, rules_from
+from .common import (
+    EXIT_INTERRUPTED,
+    EXIT_RUNTIME,
+    add_memory_limit,
+    add_population,
+    add_rules_arguments,
+    add_seed,
+    emit,
+    grid_of,
+    plural,
+    rules_from,
+)
 
-EXIT_INTERRUPTED = 130
-EXIT_RUNTIME = 1
 NEAR_ZERO = 1.0
 """Fusions per 1000 ticks under which a run without curriculum ends with a hint (docs/cli.md, "Curves")."""
 

@@ -178,3 +178,10 @@ def test_ranges_of_options_include_both_ends():
             check(bad)
     assert igrl_json("step", "-", "--actions", "E,W", "--seed", 2**64 - 1, stdin="......\n.YybB.\n......\n")["seed"] \
         == 2**64 - 1
+
+
+def test_a_window_as_long_as_the_run_is_one_point_of_the_curve(tmp_path):
+    """--window at most the run's ticks: the whole run is one window, one point."""
+    done = igrl_json("train", "--ticks", "1000", "--window", "1000", "--batch", "2", "--quiet",
+                     "--out", tmp_path / "p.npz")
+    assert done["curve"]["window"] == 1000 and done["curve"]["ticks"] == [1000]
