@@ -185,3 +185,14 @@ def test_a_window_as_long_as_the_run_is_one_point_of_the_curve(tmp_path):
     done = igrl_json("train", "--ticks", "1000", "--window", "1000", "--batch", "2", "--quiet",
                      "--out", tmp_path / "p.npz")
     assert done["curve"]["window"] == 1000 and done["curve"]["ticks"] == [1000]
+
+
+def test_max_memory_is_in_gigabytes(tmp_path):
+    """2 learning agents need about 104 KB per world: 64 worlds (6.6 MB) fit --max-memory 0.01
+    (10.7 MB), 128 (13.3 MB) do not."""
+    within = igrl("train", "--ticks", "100", "--batch", "64", "--max-memory", "0.01", "--quiet",
+                  "--out", tmp_path / "p.npz", check=False)
+    assert within.returncode == 0, within.stderr
+    over = igrl("train", "--ticks", "100", "--batch", "128", "--max-memory", "0.01", "--quiet",
+                "--out", tmp_path / "q.npz", check=False)
+    assert over.returncode == 2 and "more than the limit of 0.01 GB" in over.stderr, over.stderr
