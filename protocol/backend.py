@@ -21,7 +21,7 @@ _loaded: dict[str, str] = {}  # module name -> COMPILED or PURE
 
 
 def forced_pure() -> bool:
-    """IGRL_PURE_PYTHON is set to something other than "", "0" or "false"."""
+    """IGRL_PURE_PYTHON is set to something other than "", "0", "false" or "no" (in any case)."""
     return os.environ.get(FORCE_VARIABLE, "").strip().lower() not in ("", "0", "false", "no")
 
 

@@ -7,7 +7,9 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 import socket
+import subprocess
 import time
 
 import numpy as np
@@ -19,7 +21,7 @@ from orchestrator.commands.services import wants_colour
 from orchestrator.progress import Progress
 from protocol.arguments import int_in
 from protocol.seeds import world_seed
-from tests.orchestrator.igrl_process import igrl, igrl_json
+from tests.orchestrator.igrl_process import IGRL, igrl, igrl_json
 from world_service.engine import CubeWorld
 from world_service.maps import parse_map, render_map
 
@@ -168,6 +170,16 @@ def test_progress_is_a_line_every_ten_seconds_in_a_log_and_nothing_when_quiet():
     assert quiet.getvalue() == ""
 
 
+def test_progress_of_a_resumed_run_times_only_the_work_of_this_process():
+    """600 of 1000 ticks done by the run before the resume, 100 more here in 10 s: 10 ticks a
+    second, so 300 left take 30 s (not 1.5 s, as 700 in 10 s would say)."""
+    log = io.StringIO()
+    progress = Progress("run x", 1000, stream=log, done_before=600)
+    progress.start = progress.last = time.monotonic() - 10.0
+    progress.update(700)
+    assert log.getvalue().startswith("run x: 700/1000 (70%), 30 s left")
+
+
 def test_ranges_of_options_include_both_ends():
     """protocol/arguments.py: an option's range is closed (`--seed` up to 2^64 - 1, `--batch` up to
     its maximum), and one past either end is refused."""
@@ -196,3 +208,13 @@ def test_max_memory_is_in_gigabytes(tmp_path):
     over = igrl("train", "--ticks", "100", "--batch", "128", "--max-memory", "0.01", "--quiet",
                 "--out", tmp_path / "q.npz", check=False)
     assert over.returncode == 2 and "more than the limit of 0.01 GB" in over.stderr, over.stderr
+
+
+@pytest.mark.parametrize("value, backend", [("false", "compiled"), ("No", "compiled"), ("0", "compiled"),
+                                            ("1", "pure-python")])
+def test_igrl_pure_python_is_off_for_0_false_and_no(value, backend):
+    env = {**os.environ, "IGRL_PURE_PYTHON": value}
+    done = subprocess.run([str(IGRL), "step", "-", "--actions", "E,W", "--json"], input="......\n.YybB.\n......\n",
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["provenance"]["backend"] == backend
