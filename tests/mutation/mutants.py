@@ -316,7 +316,7 @@ SWEEP = (OR + "test_sweeps.py", OR + "test_experiments.py", RT + "test_experimen
 CLI = (OR + "test_cli.py", OR + "test_cli_refusals.py", OR + "test_rough_edges.py", OR + "test_json_docs.py")
 """orchestrator/commands/*.py and job_setup.py: the command line's tests."""
 API = (OR + "test_api.py", RT + "test_api_docs.py", RT + "test_api_run.py")
-PROTOCOL = (MESSAGES, REJECTIONS, RT + "test_forgeries.py")
+PROTOCOL = (MESSAGES, REJECTIONS, RT + "test_forgeries.py", "tests/protocol/test_inbox.py")
 SESSION = ("tests/protocol/test_secret.py", "tests/protocol/test_tls.py", RT + "test_tls_netns.py",
            RT + "test_services.py")
 SEEDS = ("tests/protocol/test_seeds.py", MESSAGES, OR + "test_reproducibility.py")

@@ -195,6 +195,7 @@ def test_an_actions_message_of_the_wrong_size_or_range_is_refused(actions, says)
 def test_tables_and_try_results_may_be_larger_than_other_messages():
     big = m.encode(m.Policy(0, {}, [64, 256, 4], b"\0" * (64 * 256 * 4 * 8), 0, {}))
     assert len(big) > m.MAX_MESSAGE_BYTES and m.decode(big, m.Policy).tables().shape == (64, 256, 4)
+    assert isinstance(m.decode(big, m.Policy, m.Failed), m.Policy)  # the limit is the largest accepted type's
     with pytest.raises(m.ProtocolError) as error:
         m.decode(big, m.Action)
     assert error.value.kind == "oversized"
@@ -208,3 +209,11 @@ def test_the_protocol_pages_message_test_vectors_hold():
         tick = m.encode(m.tick_for(41, np.array(obs), np.array(rewards), new_try))
         answer = m.encode(m.answer_for(3, 41, "00112233445566aa", np.array(actions), len(actions)))
         assert f"`{tick.hex()}`" in page and f"`{answer.hex()}`" in page
+
+
+def test_a_rejoin_order_carries_at_most_64_arguments():
+    sixty_four = [f"--a{i}" for i in range(64)]
+    assert m.decode(m.encode(m.Rejoin(sixty_four)), m.Rejoin).args == sixty_four
+    with pytest.raises(m.ProtocolError, match="at most 64 strings") as error:
+        m.decode(m.encode(m.Rejoin([*sixty_four, "--one-more"])), m.Rejoin)
+    assert error.value.kind == "field"

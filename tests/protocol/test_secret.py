@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -61,3 +62,12 @@ def test_only_a_session_with_the_secret_is_reached():
                 talker.put("t/x", name.encode())
                 time.sleep(0.3)
     assert got == [b"with"]
+
+
+def test_the_file_zenoh_reads_the_secret_from_is_gone_once_the_session_is_open(tmp_path, monkeypatch):
+    """zenoh's usrpwd authentication reads a dictionary file holding the secret: written for
+    the owner only in the temporary folder, and removed as soon as zenoh has read it."""
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with open_session([ANY_LOOPBACK_PORT], [], secret=run_secret.new_secret()):
+        assert list(tmp_path.glob("igrl-auth-*")) == []
+    assert list(tmp_path.iterdir()) == []

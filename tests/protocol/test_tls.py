@@ -66,9 +66,12 @@ def test_files_are_checked(pki, tmp_path):
         tls.identity(pki / "ca.pem", pki / "agent.pem", encrypted)
     shared = tmp_path / "shared.key"
     shared.write_bytes((pki / "agent.key").read_bytes())
-    shared.chmod(0o644)
-    with pytest.raises(tls.TlsError, match="others than its owner may read it; run chmod 600"):
-        tls.identity(pki / "ca.pem", pki / "agent.pem", shared)
+    for mode in (0o644, 0o640, 0o604, 0o660):  # readable by its group is not its owner's alone either
+        shared.chmod(mode)
+        with pytest.raises(tls.TlsError, match="others than its owner may read it; run chmod 600"):
+            tls.identity(pki / "ca.pem", pki / "agent.pem", shared)
+    shared.chmod(0o600)
+    assert tls.identity(pki / "ca.pem", pki / "agent.pem", shared).key == shared
 
 
 def test_options_go_together_and_the_world_alone_holds_cn_world(pki, monkeypatch):
