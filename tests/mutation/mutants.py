@@ -3,15 +3,15 @@ index by position instead of by id, a swapped pair, a wrong constant, a rejectio
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
 puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
 
-Six rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+Seven rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
 it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
 alone, repeating none of the first round's edits; each of its mutants runs the whole test files
 of its module's area (one constant per module below), not tests picked to catch it.  THIRD_ROUND
 was written the same way, repeating no edit of the first two, FOURTH_ROUND the same way again
 (from the product code and docs/, no test read), repeating no edit of the first three,
 FIFTH_ROUND the same way again, repeating no edit of the first four, aimed at the modules and
-functions they left untouched, and SIXTH_ROUND the same way once more, repeating no edit of the
-first five."""
+functions they left untouched, SIXTH_ROUND the same way again, repeating no edit of the first
+five, and SEVENTH_ROUND the same way once more, repeating no edit of the first six."""
 
 from __future__ import annotations
 
@@ -1164,6 +1164,184 @@ SIXTH_ROUND: tuple[Mutant, ...] = (
            "time.monotonic() - since >= self.period", "since - time.monotonic() >= self.period", SWAPPED, PROTOCOL),
 )
 
+# ---------------------------------------------------------------------------------------- the seventh round
+# Written later again from the product code and docs/ alone (no test file read), repeating no edit
+# of the first six rounds, weighed toward the modules and functions they visited least: the
+# kernels' numpy twins (fusion, push, respawn, perception; the learner's epochs and tries), the
+# engine's resize and map check, the in-process runtime and the runtime factory, figures,
+# evaluation, the experiments' budgets, sweeps' resume and settings, api, jobs, journal, launch,
+# supervision, `igrl train`'s options and signals, the parser, and in protocol/ keys, observations,
+# draws, arguments, messages' strings and MAC numbers, session, TLS, secret and provenance.  Each
+# mutant runs the area constant of its module, as the rounds before: a kernel's twin its twin's
+# test file (as rounds 1 and 6), protocol/provenance.py CLI (igrl --version),
+# orchestrator/inprocess.py and runtime.py TRAINING, jobs.py API, code that serves only a restart
+# SUPERVISION.
+
+SEVENTH_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ world_service/_kernel_py.py (the kernel's twin)
+    Mutant("twin7-cubes-of-one-colour-fuse", "world_service/_kernel_py.py",
+           "        ok &= self._cube_colour[c1] != self._cube_colour[c2]\n", "", SKIPPED,
+           (WS + "test_kernel_twin.py",)),
+    Mutant("twin7-cube-back-a-tick-late", "world_service/_kernel_py.py",
+           "(self._left_tick + self._delay <= tick)", "(self._left_tick + self._delay < tick)", OFF_BY_ONE,
+           (WS + "test_kernel_twin.py",)),
+    Mutant("twin7-cube-pushed-onto-the-border", "world_service/_kernel_py.py",
+           "~inner[np.minimum(end[w] + s[w], inner.size - 1)]", "~inner[np.minimum(end[w], inner.size - 1)]",
+           OFF_BY_ONE, (WS + "test_kernel_twin.py",)),
+    Mutant("twin7-nearest-agent-of-any-colour", "world_service/_kernel_py.py",
+           "placed[:, None, :] & (colour[None, :] != colour[:, None])[None]", "placed[:, None, :]", SKIPPED,
+           (WS + "test_kernel_twin.py",)),
+    # ------------------------------------------------------------ agent_worker/_tabular_py.py (the learner's twin)
+    Mutant("twin7-trace-sum-kept-across-tries", "agent_worker/_tabular_py.py",
+           "            self._e[:] = 0.0\n", "", SKIPPED, (AW + "test_tabular_twin.py",)),
+    Mutant("twin7-renewed-epoch-keeps-its-old-weight", "agent_worker/_tabular_py.py",
+           "        self._w[agents] = 1.0\n", "", SKIPPED, (AW + "test_tabular_twin.py",)),
+    # ------------------------------------------------------------ world_service: engine, lockstep, maps, pettingzoo
+    Mutant("engine7-resized-world-forgets-its-rules", "world_service/engine.py",
+           "world = CubeWorld(width, height, self.seeds, self.agent_colour, cube_colours, self.rules)",
+           "world = CubeWorld(width, height, self.seeds, self.agent_colour, cube_colours)", SKIPPED, ENGINE),
+    Mutant("engine7-map-of-another-height-taken", "world_service/engine.py",
+           "if (world_map.width, world_map.height) != (self.width, self.height):",
+           "if world_map.width != self.width:", SKIPPED, ENGINE),
+    Mutant("lockstep7-late-agent-steps-north", "world_service/lockstep.py",
+           "return np.full(self.world.shape, NO_ACTION, dtype=np.int64)",
+           "return np.zeros(self.world.shape, dtype=np.int64)", CONSTANT, LOCKSTEP),
+    Mutant("maps7-blank-lines-counted-as-rows", "world_service/maps.py",
+           "    for y, (number, line) in enumerate(rows):\n",
+           "    for number, line in rows:\n        y = number - 1\n", BY_POSITION, MAPS),
+    Mutant("pettingzoo7-yellow-cube-coded-as-a-blue-agent", "world_service/pettingzoo.py",
+           "STATE_EMPTY, STATE_AGENT, STATE_CUBE = 0, 1, 3", "STATE_EMPTY, STATE_AGENT, STATE_CUBE = 0, 1, 2",
+           CONSTANT, PERCEPTION),
+    Mutant("pettingzoo7-max-ticks-0-taken", "world_service/pettingzoo.py",
+           "if max_ticks < 1:", "if max_ticks < 0:", OFF_BY_ONE, PERCEPTION),
+    # ------------------------------------------------------------ protocol: observations, keys, draws, arguments
+    Mutant("observations7-cy-and-cb-encoded-swapped", "protocol/observations.py",
+           "return (((oa * 8 + cy) * 8 + cb) * 2 + ny) * 2 + nb", "return (((oa * 8 + cb) * 8 + cy) * 2 + ny) * 2 + nb",
+           SWAPPED, PERCEPTION),
+    Mutant("keys7-orchestrator-token-on-the-worlds-key", "protocol/keys.py",
+           'return f"{self.root}/orchestrator/alive"', 'return f"{self.root}/world/alive"', CONSTANT, PROTOCOL),
+    Mutant("draws7-move-and-fusion-streams-swapped", "protocol/draws.py",
+           "    MOVE_ORDER = 2  # counters: tick, agent id\n    FUSION_ORDER = 3  #",
+           "    MOVE_ORDER = 3  # counters: tick, agent id\n    FUSION_ORDER = 2  #", SWAPPED, SEEDS),
+    Mutant("arguments7-open-top-taken", "protocol/arguments.py",
+           " or (high_open and value == high):", ":", SKIPPED, CLI),
+    # ------------------------------------------------------------ protocol: messages
+    Mutant("messages7-string-of-the-longest-length-refused", "protocol/messages.py",
+           "if type(value) is not str or len(value) > longest:", "if type(value) is not str or len(value) >= longest:",
+           OFF_BY_ONE, PROTOCOL),
+    Mutant("messages7-mac-number-little-endian", "protocol/messages.py",
+           'number.to_bytes(8, "big")', 'number.to_bytes(8, "little")', SWAPPED, PROTOCOL),
+    # ------------------------------------------------------------ protocol: session, tls, secret, provenance
+    Mutant("session7-endpoint-without-a-host-taken", "protocol/session.py",
+           "not host or not port.isdigit()", "not port.isdigit()", SKIPPED, SESSION),
+    Mutant("tls7-world-with-another-certificate-taken", "protocol/tls.py",
+           "    if world and name != WORLD_NAME:\n"
+           '        raise TlsError(f"--tls-cert {args.tls_cert}: the world\'s certificate names CN={WORLD_NAME}, this '
+           'one "\n'
+           '                       f"CN={name}; agents take ticks only from CN={WORLD_NAME} (docs/runtime.md)")\n',
+           "", SKIPPED, SESSION),
+    Mutant("tls7-common-name-read-from-the-issuer", "protocol/tls.py",
+           "tbs[5 if tbs[0][0] == 0xA0 else 4]", "tbs[3 if tbs[0][0] == 0xA0 else 2]", BY_POSITION, SESSION),
+    Mutant("secret7-bad-igrl-secret-taken", "protocol/secret.py",
+           "return check(value, VARIABLE) if value else None", "return value or None", SKIPPED, SESSION),
+    Mutant("provenance7-dirty-checkout-said-clean", "protocol/provenance.py",
+           'return head + ("-dirty" if dirty else "")', "return head", SKIPPED, CLI),
+    # ------------------------------------------------------------ agent_worker: worker, learners, symmetry, step ...
+    Mutant("worker7-params-agent-past-the-last-taken", "agent_worker/worker.py",
+           "if not 0 <= agent < tables.theta.shape[1]:", "if not 0 <= agent <= tables.theta.shape[1]:", OFF_BY_ONE,
+           WORKER),
+    Mutant("worker7-standing-by-gives-up-with-its-orchestrator-there", "agent_worker/worker.py",
+           'if not orchestrator["present"] and time.monotonic() - orchestrator["since"] > ORPHANED_AFTER:',
+           'if time.monotonic() - orchestrator["since"] > ORPHANED_AFTER:', SKIPPED, SUPERVISION),
+    Mutant("learner7-config-alpha-and-beta-swapped", "agent_worker/learners.py",
+           'return {"alpha": self.alpha, "beta": self.beta}', 'return {"alpha": self.beta, "beta": self.alpha}',
+           SWAPPED, LEARNERS),
+    Mutant("learner7-tables-read-without-the-epochs-learning", "agent_worker/learners.py",
+           "        if self.beta > 0.0:\n            rows = np.flatnonzero(self._written)\n"
+           "            table[rows] += self._learned(rows)\n", "", SKIPPED, LEARNERS),
+    Mutant("symmetry7-negative-raw-taken", "agent_worker/symmetry.py", "raw.min() < 0 or ", "", SKIPPED, STEP),
+    Mutant("step7-reduction-tables-swapped", "agent_worker/step.py",
+           "self._act_raw(raw, tick, REDUCED_OF_RAW, TURNS_OF_RAW)",
+           "self._act_raw(raw, tick, TURNS_OF_RAW, REDUCED_OF_RAW)", SWAPPED, STEP),
+    Mutant("params7-agent-colour-2-taken", "agent_worker/params.py",
+           "        if self.colours.size and not np.isin(self.colours, (0, 1)).all():\n"
+           '            raise ValueError(f"agent colours are 0 (yellow) or 1 (blue), got '
+           '{sorted(set(self.colours.tolist()))}")\n', "", SKIPPED, PARAMS),
+    # ------------------------------------------------------------ orchestrator/inprocess.py, runtime.py (TRAINING)
+    Mutant("inprocess7-params-read-before-the-last-reward", "orchestrator/inprocess.py",
+           "        step = self.steps[agent]\n        step.finish(self._core().owed(agent))\n"
+           "        return step.learner.get_params()\n",
+           "        return self.steps[agent].learner.get_params()\n", SKIPPED, TRAINING),
+    Mutant("inprocess7-draws-keyed-by-position-not-id", "orchestrator/inprocess.py",
+           "make_learner(learner, self.batch, self.seeds, agent, params)",
+           "make_learner(learner, self.batch, self.seeds, len(self.steps), params)", BY_POSITION, TRAINING),
+    Mutant("runtime7-in-process-worlds-from-world-0", "orchestrator/runtime.py",
+           "InProcessRuntime(world_seeds(seed, batch, first_world), rules)",
+           "InProcessRuntime(world_seeds(seed, batch), rules)", SKIPPED, TRAINING),
+    # ------------------------------------------------------------ orchestrator: zenoh_runtime, launch, supervision
+    Mutant("zenoh-runtime7-learner-options-not-passed-to-workers", "orchestrator/zenoh_runtime.py",
+           '                "--learner-config", json.dumps(dict(learner.config)),\n', "", SKIPPED, ZENOH_RUNTIME),
+    Mutant("launch7-lingering-child-never-killed", "orchestrator/launch.py",
+           "        for child in self.wait(running, grace):\n            kill(child)\n",
+           "        self.wait(running, grace)\n", SKIPPED, ZENOH_RUNTIME),
+    Mutant("supervision7-restart-ignores-the-runtime-that-died", "orchestrator/supervision.py",
+           "runtime = start(previous)  # it ends `previous`", "runtime = start(None)  # it ends `previous`", SKIPPED,
+           SUPERVISION),
+    # ------------------------------------------------------------ orchestrator/journal.py
+    # ------------------------------------------------------------ orchestrator/evaluation.py, experiments.py
+    Mutant("evaluation7-population-without-cubes-refused", "orchestrator/evaluation.py",
+           "self.cubes < 0 or self.series < 1", "self.cubes < 1 or self.series < 1", OFF_BY_ONE, EXPERIMENTS),
+    Mutant("evaluation7-width-and-height-swapped", "orchestrator/evaluation.py",
+           "runtime.configure(population.width, population.height, alternating_colours(population.cubes))",
+           "runtime.configure(population.height, population.width, alternating_colours(population.cubes))", SWAPPED,
+           EXPERIMENTS),
+    Mutant("experiments7-grown-from-budget-counts-the-8x8-learning", "orchestrator/experiments.py",
+           '"grown_from_ticks": paper_curriculum(replace(s, then_ticks=0)).total_ticks,',
+           '"grown_from_ticks": paper_curriculum(s).total_ticks,', CONSTANT, EXPERIMENTS),
+    Mutant("experiments7-fig4-cloned-from-the-curriculum-alone", "orchestrator/experiments.py",
+           'start = learned(seed) if label == "cloned" else None',
+           'start = learned(seed, curriculum_only=True) if label == "cloned" else None', CONSTANT, EXPERIMENTS),
+    # ------------------------------------------------------------ orchestrator/sweep.py, figures.py
+    Mutant("sweep7-resumed-run-plays-its-finished-units-again", "orchestrator/sweep.py",
+           "    todo = [u for u in mine if u.key not in found.pieces]\n", "    todo = list(mine)\n", SKIPPED, SWEEP),
+    Mutant("sweep7-settings-read-with-alphas-and-betas-swapped", "orchestrator/sweep.py",
+           'tuple(data["alphas"]),\n                        tuple(data["betas"])',
+           'tuple(data["betas"]),\n                        tuple(data["alphas"])', SWAPPED, SWEEP),
+    Mutant("figures7-every-curve-figure-one-name", "orchestrator/figures.py",
+           "    path = folder / f\"{result['experiment']}.png\"", '    path = folder / "curves.png"', CONSTANT,
+           EXPERIMENT_RUN),
+    Mutant("figures7-table2-figure-without-the-auto-grid", "orchestrator/figures.py",
+           '("auto", "learned-in-group", "fixed-2a2c", "heuristic", "random")',
+           '("learned-in-group", "fixed-2a2c", "heuristic", "random")', SKIPPED, EXPERIMENT_RUN),
+    # ------------------------------------------------------------ orchestrator/api.py, jobs.py (API)
+    Mutant("api7-evaluate-series-and-seed-swapped", "orchestrator/api.py",
+           "config.agents, config.cubes, config.series, config.seed, config.rules)",
+           "config.agents, config.cubes, config.seed, config.series, config.rules)", SWAPPED, API),
+    Mutant("api7-save-params-output-unchecked", "orchestrator/api.py",
+           '    try:\n        check_output(str(path), "save_params")\n    except OutputPathError as error:\n'
+           "        raise UsageError(str(error)) from None\n", "", SKIPPED, API),
+    Mutant("jobs7-busy-default-port-taken-anyway", "orchestrator/jobs.py",
+           "where = zenoh.listen or (DEFAULT_ENDPOINT if _port_free(DEFAULT_ENDPOINT) else free_loopback_endpoint())",
+           "where = zenoh.listen or DEFAULT_ENDPOINT", SKIPPED, API),
+    Mutant("jobs7-igrl-secret-ignored-by-a-run", "orchestrator/jobs.py",
+           "secret = run_secret.from_environment() or run_secret.new_secret()", "secret = run_secret.new_secret()",
+           SKIPPED, API),
+    # ------------------------------------------------------------ the command line: commands/train.py, cli.py
+    Mutant("cli7-replica-with-batch-taken", "orchestrator/commands/train.py",
+           "        if batch is not None or world is not None:\n"
+           '            raise UsageError("give at most one of --batch and --replica, and not --world with it '
+           '(--replica B plays "\n'
+           '                             "world B of the run alone, as --world B --batch 1)")\n', "", SKIPPED, CLI),
+    Mutant("cli7-hint-despite-quiet", "orchestrator/commands/train.py",
+           "final.mean < NEAR_ZERO and not args.quiet:", "final.mean < NEAR_ZERO:", SKIPPED, CLI),
+    Mutant("cli7-second-signal-does-not-stop-at-once", "orchestrator/commands/train.py",
+           "        if stop.is_set():\n            raise KeyboardInterrupt\n        stop.set()\n",
+           "        stop.set()\n", SKIPPED, CLI),
+    Mutant("cli7-unknown-argument-blamed-on-igrl", "orchestrator/cli.py",
+           "(subparsers.get(command) or self).error(", "self.error(", SKIPPED, CLI),
+)
+
 ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND,
-                                        "4": FOURTH_ROUND, "5": FIFTH_ROUND, "6": SIXTH_ROUND}
-MUTANTS: tuple[Mutant, ...] = FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND + FIFTH_ROUND + SIXTH_ROUND
+                                        "4": FOURTH_ROUND, "5": FIFTH_ROUND, "6": SIXTH_ROUND, "7": SEVENTH_ROUND}
+MUTANTS: tuple[Mutant, ...] = (FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND + FIFTH_ROUND + SIXTH_ROUND
+                               + SEVENTH_ROUND)
