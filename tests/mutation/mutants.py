@@ -1287,7 +1287,6 @@ SEVENTH_ROUND: tuple[Mutant, ...] = (
     Mutant("supervision7-restart-ignores-the-runtime-that-died", "orchestrator/supervision.py",
            "runtime = start(previous)  # it ends `previous`", "runtime = start(None)  # it ends `previous`", SKIPPED,
            SUPERVISION),
-    # ------------------------------------------------------------ orchestrator/journal.py
     # ------------------------------------------------------------ orchestrator/evaluation.py, experiments.py
     Mutant("evaluation7-population-without-cubes-refused", "orchestrator/evaluation.py",
            "self.cubes < 0 or self.series < 1", "self.cubes < 1 or self.series < 1", OFF_BY_ONE, EXPERIMENTS),
