@@ -19,6 +19,7 @@ from agent_worker.params import load
 from orchestrator.cli import build_parser
 from orchestrator.commands.services import wants_colour
 from orchestrator.progress import Progress
+from protocol import provenance
 from protocol.arguments import int_in
 from protocol.seeds import world_seed
 from tests.orchestrator.igrl_process import IGRL, igrl, igrl_json
@@ -218,3 +219,25 @@ def test_igrl_pure_python_is_off_for_0_false_and_no(value, backend):
                           capture_output=True, text=True, timeout=60, env=env)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["provenance"]["backend"] == backend
+
+
+def test_provenance_names_the_commit_and_says_dirty_when_tracked_files_differ(tmp_path, monkeypatch):
+    """A checkout's results carry `git rev-parse --short HEAD`, with -dirty once a tracked file
+    changed (untracked files do not count): here of a repository made for the test."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                              capture_output=True, text=True, check=True).stdout.strip()
+
+    try:
+        git("init", "-q")
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("no git here")
+    (tmp_path / "tracked.txt").write_text("one\n")
+    git("add", "tracked.txt")
+    git("commit", "-q", "-m", "one")
+    monkeypatch.setattr(provenance, "SOURCE", tmp_path.resolve())
+    commit = provenance.commit.__wrapped__  # not the cached answer for igrl's own checkout
+    (tmp_path / "untracked.txt").write_text("not igrl's\n")
+    assert commit() == git("rev-parse", "--short", "HEAD")
+    (tmp_path / "tracked.txt").write_text("two\n")
+    assert commit() == git("rev-parse", "--short", "HEAD") + "-dirty"

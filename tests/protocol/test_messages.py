@@ -3,6 +3,7 @@ its kind, keys parse, and the protocol page's test vectors hold."""
 
 import hashlib
 import hmac
+import re
 from pathlib import Path
 
 import msgpack
@@ -144,6 +145,18 @@ def test_keys_of_a_run():
     assert check_run_id("x" * 64) == "x" * 64 and check_run_id("A_z-9") == "A_z-9"  # the longest, every kind
 
 
+def test_every_key_of_a_run_is_the_protocol_pages():
+    """docs/protocol.md section 4: the keys table, key by key, is what the code declares."""
+    page = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
+    table = re.findall(r"^\| `(igrl/<run>/[^`]+)` \|", page, flags=re.M)
+    keys = Keys("r")
+    ours = [keys.world_alive, keys.join, keys.control, keys.metrics, keys.events, keys.view, keys.orchestrator_alive,
+            keys.tick(7), keys.action(7), keys.alive(7), keys.policy(7), keys.rejoin("w")]
+    documented = [k.replace("igrl/r/", "igrl/<run>/").replace("/7/", "/<id>/").replace("/w/", "/<name>/")
+                  for k in ours]
+    assert documented == table
+
+
 def test_the_protocol_pages_test_vectors_hold():
     page = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
     seed = int(key(0, 0, 0)[0])
@@ -217,3 +230,15 @@ def test_a_rejoin_order_carries_at_most_64_arguments():
     with pytest.raises(m.ProtocolError, match="at most 64 strings") as error:
         m.decode(m.encode(m.Rejoin([*sixty_four, "--one-more"])), m.Rejoin)
     assert error.value.kind == "field"
+
+
+def test_a_string_field_takes_its_longest_length_and_refuses_one_more():
+    """docs/protocol.md section 5: a join's `label` is at most 256 characters, a token 64."""
+    longest = m.JoinRequest(0, "olpomdp", "é" * 256)  # characters, not bytes
+    assert m.decode(m.encode(longest), m.JoinRequest) == longest
+    with pytest.raises(m.ProtocolError, match="'label' must be a string of at most 256 characters") as error:
+        m.decode(m.encode(m.JoinRequest(0, "olpomdp", "x" * 257)), m.JoinRequest)
+    assert error.value.kind == "field"
+    assert m.decode(m.encode(m.Leave(3, "t" * 64)), m.Leave).token == "t" * 64
+    with pytest.raises(m.ProtocolError, match="'token' must be a string of at most 64"):
+        m.decode(m.encode(m.Leave(3, "t" * 65)), m.Leave)

@@ -40,6 +40,15 @@ def test_a_secret_of_the_wrong_shape_is_refused(tmp_path, text):
         run_secret.read_file(path)
 
 
+@pytest.mark.parametrize("text", ["short", "has space in it but long enough"])
+def test_an_igrl_secret_of_the_wrong_shape_is_refused_by_name(monkeypatch, text):
+    monkeypatch.setenv(run_secret.VARIABLE, text)
+    with pytest.raises(run_secret.SecretError, match="^IGRL_SECRET: a secret is 16 to 256 characters"):
+        run_secret.from_environment()
+    monkeypatch.setenv(run_secret.VARIABLE, " ")
+    assert run_secret.from_environment() is None  # blank: unset
+
+
 def test_igrl_attach_with_a_readable_secret_file_says_so_in_one_line(tmp_path):
     path = run_secret.write_file(tmp_path / "secret", run_secret.new_secret())
     path.chmod(0o640)

@@ -168,5 +168,7 @@ def test_no_link_without_a_certificate_of_the_authority(pki, ca, name):
 def test_an_endpoint_takes_every_port_and_refuses_one_past_the_last():
     assert check_endpoint("tcp/127.0.0.1:65535") == "tcp/127.0.0.1:65535"
     assert check_endpoint("tls/127.0.0.1:0") == "tls/127.0.0.1:0"
-    with pytest.raises(ValueError, match="PROTOCOL/HOST:PORT"):
-        check_endpoint("tcp/127.0.0.1:65536")
+    for bad in ("tcp/127.0.0.1:65536", "tcp/:7447", "tcp/127.0.0.1:", "tcp/127.0.0.1", "smtp/127.0.0.1:25", "tcp/"):
+        with pytest.raises(ValueError, match="PROTOCOL/HOST:PORT"):
+            check_endpoint(bad)
+    assert check_endpoint("unixsock-stream//tmp/igrl.sock") == "unixsock-stream//tmp/igrl.sock"

@@ -55,3 +55,10 @@ def test_a_map_is_at_least_three_cells_each_way(text, size):
         return
     with pytest.raises(MapError, match=f"^m:1:1: the map is {size}; it must be at least 3x3$"):
         parse_map(text, "m")
+
+
+def test_blank_lines_are_skipped_rows_count_from_the_first_line_of_the_map():
+    plain = parse_map(".....\n.YybB\n.....\n")
+    for text in ("\n\n.....\n.YybB\n.....\n", ".....\n.YybB\n.....\n\n  \n"):
+        assert parse_map(text) == plain
+    assert [(a.x, a.y) for a in plain.agents] == [(1, 1), (4, 1)]

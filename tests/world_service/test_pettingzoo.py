@@ -271,6 +271,9 @@ def test_bad_options_and_actions_are_refused():
         parallel_env(render_mode="rgb_array_list")
     with pytest.raises(ValueError, match="cell_pixels must be at least 8"):
         parallel_env(cell_pixels=4)
+    with pytest.raises(ValueError, match="max_ticks must be at least 1, got 0"):
+        parallel_env(max_ticks=0)
+    assert parallel_env(max_ticks=1).max_ticks == 1
     with pytest.raises(ValueError, match="seed"):
         parallel_env().reset(seed=-1)
     environment = parallel_env()

@@ -6,7 +6,7 @@ import pytest
 from protocol.seeds import world_seeds
 from tests.helpers import step_names, world_of
 from world_service.engine import CubeWorld
-from world_service.maps import render_map
+from world_service.maps import parse_map, render_map
 from world_service.perception import perceive
 from world_service.rules import Rules, fits
 
@@ -350,3 +350,22 @@ def test_rules_as_data_refuse_a_wrong_type_by_name_booleans_not_numbers(data, me
         Rules.from_dict(data)
     assert str(refused.value) == message
     assert Rules.from_dict({"fusion_reward": 2, "respawn_delay": 3}) == Rules(fusion_reward=2, respawn_delay=3)
+
+
+def test_a_resized_world_keeps_its_rules_seeds_tick_and_agents():
+    rules = Rules(fusion_needs_both_agent_colours=False, fusion_reward=2.5, respawn_delay=3)
+    world = CubeWorld(5, 5, world_seeds(6, 1), [0, 1, 0], [0, 1], rules)
+    world.tick = 40
+    world.remove_agent(1)
+    bigger = world.resized(6, 3, [0, 1])
+    assert bigger.rules == rules and bigger.tick == 40 and bigger.agent_present.tolist() == [True, False, True]
+    assert bigger.seeds.tolist() == world.seeds.tolist()
+    bigger.load_map(parse_map("......\n.YybY.\n......\n"))  # any two agents fuse, for 2.5 each
+    assert step_names(bigger, "E W W").rewards.tolist()[0] == [2.5, 0.0, 2.5]
+
+
+def test_a_map_of_another_size_than_the_world_is_refused_by_both_sides():
+    world = CubeWorld(6, 3, world_seeds(6, 1), [0, 1], [0, 1])
+    for text, size in (("......\n.YybB.\n......\n......\n", "6x4"), (".......\n.YybB..\n.......\n", "7x3")):
+        with pytest.raises(ValueError, match=f"map is {size}, the world 6x3"):
+            world.load_map(parse_map(text))
