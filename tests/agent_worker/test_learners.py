@@ -273,3 +273,11 @@ def test_a_third_party_learner_that_cannot_be_loaded_is_refused_by_name(tmp_path
     with pytest.raises(ValueError, match=r"^learner 'broken' \(broken_learner:make\) cannot be loaded: "
                                          r"No module named 'no_such_dependency_of_igrl'$"):
         make_learner(LearnerSpec("broken"), 1, [0], [0])
+
+
+def test_a_learner_reports_the_options_it_was_built_with():
+    """What a params file and a welcome carry as the learner's config, to build it again."""
+    olpomdp = make_learner(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1, [0], [0])
+    assert olpomdp.config() == {"alpha": 0.3, "beta": 0.8}
+    q = make_learner(LearnerSpec("qlearning", {"alpha": 0.5, "gamma": 0.7, "temperature": 0.4}), 1, [0], [0])
+    assert q.config() == {"alpha": 0.5, "gamma": 0.7, "temperature": 0.4}

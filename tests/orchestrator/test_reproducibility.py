@@ -153,3 +153,21 @@ def test_an_agent_alone_fed_its_own_perceptions_reproduces_its_batched_self():
         rewarded += reward[b]
     assert np.array_equal(alone.learner.get_params()[0], batched[b])
     assert rewarded >= 10 * 5.0  # the scripted fusion of each of the 10 NEAR_FUSION tries, at least
+
+
+def test_an_agent_after_a_gap_in_the_ids_draws_as_its_id_says():
+    """Draws are keyed by agent id (docs/rules.md): agent 2, after id 1 was given up, acts as a
+    learner of agent 2 built alone does, not as one of the runtime's second agent."""
+    seeds = world_seeds(4, 2)
+    spec = LearnerSpec("olpomdp")
+    runtime = InProcessRuntime(seeds)
+    runtime.configure(6, 6, [0, 1])
+    runtime.add_agent(0, spec)
+    runtime.skip_agent(1)
+    assert runtime.add_agent(0, spec) == 2
+    alone, second = make_learner(spec, 2, seeds, 2), make_learner(spec, 2, seeds, 1)
+    observations = np.array([5, 9])
+    ours = [runtime.learner(2).act(observations, t).tolist() for t in range(40)]
+    assert ours == [alone.act(observations, t).tolist() for t in range(40)]
+    assert ours != [second.act(observations, t).tolist() for t in range(40)]
+    runtime.close()

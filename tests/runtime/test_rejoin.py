@@ -56,6 +56,8 @@ def test_a_worker_whose_world_is_gone_rejoins_the_next_one_as_ordered(procs, end
     world.process.wait()
     start_world(procs, RUN, endpoint)
     watcher.wait_world()
+    time.sleep(ORPHANED_AFTER + 1)  # with its orchestrator there, a worker waits longer than ORPHANED_AFTER
+    assert worker.process.poll() is None
     assert isinstance(order(session, "w", ["--run", RUN, "--colour", "yellow", "--label", "third"]), m.Done)
     assert watcher.event("attached").label == "third"
 
