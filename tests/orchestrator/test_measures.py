@@ -9,6 +9,7 @@ import pytest
 from agent_worker.params import PolicyTables, save
 from agent_worker.registry import LearnerSpec
 from orchestrator.curriculum import Curriculum, Experiment
+from orchestrator.evaluation import Population, evaluate
 from orchestrator.inprocess import InProcessRuntime
 from orchestrator.training import RunConfig, train_in_process
 from protocol.seeds import world_seeds
@@ -159,3 +160,11 @@ def test_a_series_is_one_try_from_one_random_placement():
         runtime.add_agent(colour, LearnerSpec("random"))
     fusions = runtime.run_try(250, None).sum(axis=1)
     assert fusions.sum() > 0 and (measured.per_series * 250 / 1000).tolist() == fusions.tolist()
+
+
+def test_a_population_without_cubes_is_measured_at_zero_fusions():
+    """`igrl evaluate --cubes 0`: no cube, no fusion, and no refusal."""
+    population = Population(6, 6, 2, 0, 4, 1)
+    assert evaluate(population, None, 50).efficiency.mean == 0.0
+    with pytest.raises(ValueError, match="no negative cube count"):
+        Population(6, 6, 2, -1, 4, 1)

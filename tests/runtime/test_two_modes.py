@@ -19,7 +19,7 @@ from agent_worker.registry import LearnerSpec
 from orchestrator.curriculum import Curriculum, Experiment, load_curriculum
 from orchestrator.inprocess import InProcessRuntime
 from orchestrator.journal import Journal
-from orchestrator.launch import Child
+from orchestrator.launch import Child, Processes
 from orchestrator.runtime import in_process
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
@@ -154,6 +154,20 @@ def test_a_process_that_died_is_shown_by_the_last_twelve_lines_of_its_log(tmp_pa
     died = ProcessDied(Child("agent-x-0", None, log), 1)
     assert str(died).splitlines() == ["agent-x-0 exited with status 1:", *[f"acted {i}" for i in range(20, 30)],
                                       "Traceback (most recent call last):", "ValueError: why"]
+
+
+def test_a_child_that_ignores_sigterm_is_killed_once_the_grace_is_over(tmp_path):
+    """Processes.close: SIGTERM, `grace` seconds, then SIGKILL: no process of a run outlives it."""
+    (tmp_path / "stubborn.py").write_text("import signal, time\nsignal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+                                          "print('ready', flush=True)\ntime.sleep(120)\n")
+    processes = Processes(tmp_path / "logs")
+    child = processes.start("stubborn", "stubborn", [], {"PYTHONPATH": str(tmp_path)})
+    due = time.monotonic() + 30
+    while "ready" not in child.log.read_text() and time.monotonic() < due:
+        time.sleep(0.05)
+    began = time.monotonic()
+    processes.close(grace=0.5)
+    assert child.process.poll() == -9 and time.monotonic() - began < 10
 
 
 def test_kill_9_of_a_worker_mid_run_is_noticed_at_once(tmp_path):
