@@ -5,6 +5,7 @@ with agents joining mid-run by cloning, and with junk on the wire."""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -166,8 +167,13 @@ def test_a_child_that_ignores_sigterm_is_killed_once_the_grace_is_over(tmp_path)
     while "ready" not in child.log.read_text() and time.monotonic() < due:
         time.sleep(0.05)
     began = time.monotonic()
-    processes.close(grace=0.5)
-    assert child.process.poll() == -9 and time.monotonic() - began < 10
+    try:
+        processes.close(grace=0.5)
+        assert child.process.poll() == -9 and time.monotonic() - began < 10
+    finally:
+        if child.process.poll() is None:  # not killed: do it here, then fail
+            os.killpg(child.process.pid, signal.SIGKILL)
+            child.process.wait()
 
 
 def test_kill_9_of_a_worker_mid_run_is_noticed_at_once(tmp_path):
