@@ -189,6 +189,8 @@ def test_each_table2_cell_is_measured_over_the_stated_series_and_worlds(table2_t
     result, played = table2_two_seeds
     budgets = result["budgets"]
     assert (budgets["series"], budgets["series_ticks"]) == (ex.QUICK.series, ex.QUICK.series_ticks)
+    # the groups grow from the curriculum alone; fixed-2a2c's pairs learned 8x8 after it too
+    assert 0 < budgets["grown_from_ticks"] == budgets["2a2c_ticks"] - ex.QUICK.then_ticks
     for cell in result["cells"]:
         agents, cubes = cell["agents"], cell["cubes"]
         measures = [p for p in played if p.measures and p.grids == [(10, 10, cubes)] and len(p.colours) == agents]
