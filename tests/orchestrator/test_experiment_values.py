@@ -12,7 +12,7 @@ import contextlib
 import io
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -231,6 +231,10 @@ def test_every_phase_of_fig4_plays_a_run_seed_of_its_own(tmp_path, monkeypatch):
     assert sorted((p.seed, p.batch) for p in played) == sorted(expected)
     worlds = [w for p in played for w in p.world_seeds]
     assert len(worlds) == len(set(worlds))
+    # the cloned groups start from the whole 2a2c learning, the curriculum and 8x8 after it (docs/results.md)
+    (pairs,) = [p for p in played if p.seed == key(3, DERIVED, 1)]
+    assert pairs.ticks == ex.paper_curriculum(ex.QUICK).total_ticks > ex.paper_curriculum(
+        replace(ex.QUICK, then_ticks=0)).total_ticks
 
 
 # ---------------------------------------------------------------- intervals
