@@ -16,8 +16,9 @@ from pathlib import Path
 import pytest
 
 from orchestrator import experiments as ex
+from orchestrator.checks import UsageError
 from orchestrator.experiment_run import ExperimentConfig
-from orchestrator.sweep import Share, share_of
+from orchestrator.sweep import Share, settings_json, settings_of, share_of
 
 IGRL = Path(sys.executable).with_name("igrl")
 SEEDS = "1-3"
@@ -181,7 +182,8 @@ def test_an_interrupted_experiment_goes_on_from_its_finished_units(one_process, 
     done = len((folder / "units.jsonl").read_text().splitlines()) - 1
     assert 1 <= done < 9 and not (folder / "results.json").exists()
     again = igrl("experiment", "table2", "--quick", "--seeds", SEEDS, "--jobs", "2", "--out", folder)
-    assert f"{done} of 9 units were done by an earlier run" in again.stderr
+    assert f"{done} of 9 units were done by an earlier run; playing the {9 - done} left" in again.stderr
+    assert len((folder / "units.jsonl").read_text().splitlines()) == 1 + 9  # its header, each unit once
     assert numbers(folder) == one_process
 
 
@@ -243,3 +245,12 @@ def test_tensorboard_scalars_of_an_experiment_are_its_results(tmp_path):
     for cell in cells:
         got = dict(scalars(tmp_path / "tb" / cell["grid"] / f"{cell['cubes']} cubes")["efficiency"])
         assert got[cell["agents"]] == pytest.approx(cell["mean"], rel=1e-6)
+
+
+def test_an_experiments_settings_read_back_from_its_units_file_are_its_own():
+    """What a units file holds is what `--out` goes on from and `merge` joins: tune's grid of
+    alphas and betas included, each where it was."""
+    settings = ex.Settings("tune", (1, 2), ex.QUICK, (0.1, 0.3), (0.5, 0.8, 0.9), True, False)
+    assert settings_of(settings_json(settings), "units.jsonl") == settings
+    with pytest.raises(UsageError, match="units.jsonl: not an experiment's settings"):
+        settings_of({**settings_json(settings), "scale": {}}, "units.jsonl")
