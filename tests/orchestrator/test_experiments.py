@@ -21,7 +21,7 @@ def experiment(name, folder, *extra):
     result = json.loads(proc.stdout)
     for name_ in ("command.txt", "seeds.json", "curriculum.toml", "results.json", "results.csv", "summary.txt"):
         assert (folder / name_).stat().st_size > 0, name_
-    assert result["figures"] and all(Path(p).exists() for p in result["figures"])
+    assert [Path(p) for p in result["figures"]] == [folder / f"{name}.png"] and (folder / f"{name}.png").exists()
     return result
 
 
@@ -128,3 +128,17 @@ def test_tune_scalars_are_one_run_per_beta_stepped_by_1000_alpha(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["beta 0.8", "beta 0.9"]
     assert scalars(tmp_path / "beta 0.8") == {"efficiency": [(300, 50.0), (1000, 40.0)]}
     assert scalars(tmp_path / "beta 0.9") == {"efficiency": [(50, 30.0)]}
+
+
+def test_the_table2_figure_draws_every_grid_the_results_hold_with_the_automatic_one(tmp_path):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    from orchestrator import figures
+
+    grids = ("auto", "learned-in-group", "fixed-2a2c", "heuristic", "random")
+    cells = [{"grid": g, "agents": a, "cubes": 2, "mean": 10.0 + i, "ci95": [9.0 + i, 11.0 + i], "paper": 40.4}
+             for i, g in enumerate(grids) for a in (2, 4)]
+    path = figures._table2(plt, {"experiment": "table2", "cells": cells}, tmp_path)
+    _, labels = plt.gcf().axes[0].get_legend_handles_labels()
+    plt.close("all")
+    assert path == tmp_path / "table2.png" and path.stat().st_size > 0
+    assert sorted(labels) == sorted([*grids, "paper (2a2c fixed)"])
