@@ -161,3 +161,13 @@ def test_a_grid_under_three_cells_a_side_is_refused_either_way():
     for width, height in ((2, 5), (5, 2)):
         with pytest.raises(api.UsageError, match="at least 3x3"):
             api.train(api.TrainConfig(ticks=10, width=width, height=height))
+
+
+def test_evaluate_measures_its_series_in_the_worlds_of_its_seed():
+    """`series` worlds, world b of them world_seed(seed, b): as `igrl evaluate --series --seed`."""
+    config = api.EvaluateConfig(baseline="random", series=3, seed=1000, ticks=200, width=6, height=6)
+    measured = api.evaluate(config)
+    assert measured.measure.efficiency.n == 3
+    cli = igrl_json("evaluate", "--random", "--series", "3", "--seed", "1000", "--ticks", "200", "--size", "6",
+                    "--quiet")
+    assert cli["efficiency"]["mean"] == measured.measure.efficiency.mean and cli["efficiency"]["n"] == 3
