@@ -3,11 +3,14 @@ loopback) from Python, with the tables of the same job in-process."""
 
 from __future__ import annotations
 
+import socket
 from dataclasses import replace
 
 import numpy as np
 
 from orchestrator import api
+from protocol import secret as run_secret
+from protocol.session import DEFAULT_ENDPOINT
 
 
 def test_run_over_processes_gives_the_tables_of_train(tmp_path, endpoint):
@@ -26,3 +29,26 @@ def test_run_over_processes_gives_the_tables_of_train(tmp_path, endpoint):
     assert heard == [("api", endpoint, True, tmp_path / "run.npz.run")]
     assert ran.summary["runtime"] == "zenoh" and ran.summary["run_dir"] == str(tmp_path / "run.npz.run")
     assert (tmp_path / "run.npz.run" / "logs" / "world.log").is_file()
+
+
+def test_a_run_takes_igrl_secret_and_another_port_when_the_default_one_is_busy(tmp_path, monkeypatch):
+    """docs/security.md: a run's secret is IGRL_SECRET when set; docs/runtime.md: without
+    --listen a run listens on tcp/127.0.0.1:7447, or on a free port when that one is taken."""
+    secret = run_secret.new_secret()
+    monkeypatch.setenv(run_secret.VARIABLE, secret)
+    heard = []
+
+    class Listening(api.Reporter):
+        def world_up(self, run_id, endpoint, secret_file, run_dir):
+            heard.append((endpoint, secret_file.read_text().strip()))
+
+    with socket.socket() as busy:
+        try:
+            busy.bind(("127.0.0.1", 7447))
+            busy.listen()
+        except OSError:
+            pass  # taken already, by someone else: busy all the same
+        job = api.TrainConfig(ticks=200, try_ticks=100, width=6, height=6, batch=1, seed=4, out=tmp_path / "p.npz")
+        assert api.run(job, api.ZenohConfig(run_id="busy"), reporter=Listening()).complete
+    ((endpoint, used),) = heard
+    assert endpoint.startswith("tcp/127.0.0.1:") and endpoint != DEFAULT_ENDPOINT and used == secret
