@@ -163,22 +163,42 @@ def test_seeds_are_lists_and_ranges_with_both_ends():
     assert seeds_of("1-3,7") == [1, 2, 3, 7] and seeds_of("5") == [5] and seeds_of("0-0") == [0]
 
 
-def test_ctrl_c_of_igrl_train_exits_130_and_says_how_to_go_on(tmp_path):
-    """docs/cli.md, exit statuses: 130 for an interrupted run, its checkpoint written first."""
-    out = tmp_path / "p.npz"
-    proc = subprocess.Popen([str(IGRL), "train", "--ticks", "2000000", "--try-ticks", "1000", "--size", "5",
-                             "--batch", "4", "--checkpoint-every", "1000", "--quiet", "--out", str(out)],
+def started_and_checkpointed(out: Path, ticks: int, try_ticks: int) -> subprocess.Popen:
+    """`igrl train` of `ticks` in tries of `try_ticks` on 5x5, once its first checkpoint is written."""
+    proc = subprocess.Popen([str(IGRL), "train", "--ticks", str(ticks), "--try-ticks", str(try_ticks), "--size", "5",
+                             "--batch", "4", "--checkpoint-every", str(try_ticks), "--quiet", "--out", str(out)],
                             stderr=subprocess.PIPE, text=True)
     due = time.monotonic() + 60
     while not out.exists():
         assert time.monotonic() < due and proc.poll() is None, "no checkpoint"
         time.sleep(0.01)
+    return proc
+
+
+def test_ctrl_c_of_igrl_train_exits_130_and_says_how_to_go_on(tmp_path):
+    """docs/cli.md, exit statuses: 130 for an interrupted run, its checkpoint written first."""
+    out = tmp_path / "p.npz"
+    proc = started_and_checkpointed(out, 2_000_000, 1000)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     assert stderr.strip().splitlines()[-1].endswith(f"continue with the same command and --resume {out}")
     assert params_file.load(out).meta["complete"] is False
 
+
+def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
+    out = tmp_path / "p.npz"
+    proc = started_and_checkpointed(out, 200_000, 20_000)  # a try lasts seconds
+    time.sleep(0.05)  # into the next try, which lasts far longer than the two signals' gap
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in stderr, stderr
+    assert stderr.strip().splitlines()[-1] == (f"igrl train: stopped at once; the last checkpoint is in {out} "
+                                               f"(continue with --resume {out})")
+    checkpoint = params_file.load(out)
+    assert checkpoint.meta["complete"] is False and checkpoint.meta["ticks"] % 500 == 0
 
 def test_igrl_watch_once_prints_one_line_of_a_running_world_and_ends(tmp_path):
     endpoint = free_loopback_endpoint()

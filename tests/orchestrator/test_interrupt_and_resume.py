@@ -189,27 +189,6 @@ def test_an_interrupt_with_a_full_disk_saves_elsewhere(tmp_path, monkeypatch, ca
     assert fallback.parent == tmp_path and load(fallback).meta["complete"] is False
 
 
-def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
-    out = tmp_path / "p.npz"
-    cmd = [str(IGRL), "train", "--ticks", "200000", "--try-ticks", "20000", "--size", "5", "--batch", "4",
-           "--checkpoint-every", "20000", "--quiet", "--out", str(out)]  # a try lasts seconds
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    due = time.monotonic() + 60
-    while not out.exists():
-        assert time.monotonic() < due and proc.poll() is None, "no checkpoint"
-        time.sleep(0.01)
-    time.sleep(0.05)  # into the next try, which lasts far longer than the two signals' gap
-    proc.send_signal(signal.SIGINT)
-    time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "Traceback" not in stderr, stderr
-    assert stderr.strip().splitlines()[-1] == (f"igrl train: stopped at once; the last checkpoint is in {out} "
-                                               f"(continue with --resume {out})")
-    checkpoint = load(out)
-    assert checkpoint.meta["complete"] is False and checkpoint.meta["ticks"] % 500 == 0
-
-
 def test_a_curve_file_that_cannot_be_written_at_the_end_costs_neither_params_nor_summary(tmp_path, monkeypatch,
                                                                                        capsys):
     out, curve = tmp_path / "p.npz", tmp_path / "curve.json"
