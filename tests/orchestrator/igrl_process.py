@@ -16,9 +16,10 @@ IGRL = Path(sys.executable).with_name("igrl")
 SURE = 50.0  # a preference this far above the others makes softmax choose that action with probability 1.0
 
 
-def igrl(*args, stdin=None, check=True, cwd=None, timeout=300) -> subprocess.CompletedProcess:
+def igrl(*args, stdin=None, check=True, cwd=None, timeout=300, env=None) -> subprocess.CompletedProcess:
+    """`igrl ARGS`; `env`: the whole environment of the process (default: this one's)."""
     proc = subprocess.run([str(IGRL), *map(str, args)], input=stdin, capture_output=True, text=True,
-                          timeout=timeout, cwd=cwd)
+                          timeout=timeout, cwd=cwd, env=env)
     if check and proc.returncode != 0:
         raise AssertionError(f"igrl {' '.join(map(str, args))} failed ({proc.returncode}): {proc.stderr}")
     return proc

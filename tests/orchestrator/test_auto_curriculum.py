@@ -156,14 +156,16 @@ def test_a_start_next_to_a_fusion_on_a_three_row_grid_lies_along_a_row():
         assert {c.y for c in first.cubes} == {1} and all(0 <= a.y < 3 and 0 <= a.x < 8 for a in first.agents)
 
 
-def second_round(first_success: float) -> list[str]:
-    """The starts of round 2 once round 1's first start measured `first_success`, the others 0."""
+def second_round(first_fused: int) -> list[str]:
+    """The starts of round 2 once round 1's first start fused in `first_fused` of its 4 worlds
+    (success first_fused / 4), the others in none."""
     teacher = Teacher(AutoSettings(8, 8, tries_per_start=1, new_starts=4, old_starts=0, low=0.25, high=0.75),
                       (0, 1), (0, 1), 7)
     starts = []
     for i in range(8):
         starts.append(render_map(teacher.start(i * 20)))
-        teacher._measured(first_success if i == 0 else 0.0)
+        fused = first_fused if i == 0 else 0
+        teacher.measured(np.array([[1]] * fused + [[0]] * (4 - fused)))  # (worlds, ticks) fusions
     assert [e["round"] for e in teacher.record] == [0] * 4 + [1] * 4
     return starts[4:]
 
@@ -171,6 +173,6 @@ def second_round(first_success: float) -> list[str]:
 def test_a_start_measured_at_either_end_of_low_high_is_one_to_move_back_from():
     """docs/curriculum.md: the starts kept to move back from are those whose success lies in
     [low, high], both ends included; with none there, the round's starts come from the same sources."""
-    inside = second_round(0.5)
-    assert second_round(0.25) == inside and second_round(0.75) == inside
-    assert second_round(0.0) != inside
+    inside = second_round(2)  # success 0.5
+    assert second_round(1) == inside and second_round(3) == inside  # 0.25 and 0.75, the ends
+    assert second_round(0) != inside

@@ -15,15 +15,7 @@ import pytest
 from agent_worker import params as params_file
 from orchestrator import api
 from protocol.session import free_loopback_endpoint
-
-IGRL = Path(sys.executable).with_name("igrl")
-
-
-def igrl(*args, stdin=None, check=True):
-    proc = subprocess.run([str(IGRL), *map(str, args)], input=stdin, capture_output=True, text=True, timeout=300)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"igrl {' '.join(map(str, args))} failed: {proc.stderr}")
-    return proc
+from tests.orchestrator.igrl_process import IGRL, igrl
 
 
 @pytest.fixture
@@ -206,9 +198,7 @@ def test_igrl_watch_once_prints_one_line_of_a_running_world_and_ends(tmp_path):
                               "--free-run", "20"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                              start_new_session=True)
     try:
-        once = subprocess.run([str(IGRL), "watch", "watched-once", "--connect", endpoint, "--once"],
-                              capture_output=True, text=True, timeout=30)  # a watch that never ends fails here
-        assert once.returncode == 0, once.stderr
+        once = igrl("watch", "watched-once", "--connect", endpoint, "--once", timeout=30)  # one never ending fails
         lines = once.stdout.strip().splitlines()
         assert len(lines) == 1 and "ticks/s, 0 agents" in lines[0], once.stdout
     finally:

@@ -108,12 +108,13 @@ def test_the_replay_plays_a_hand_agent_to_its_last_tick_acted_then_lets_it_stand
     runtime = ReplayRuntime([11], Rules(), [going])
     runtime.configure(8, 8, [0, 1])
     runtime.add_agent(0, spec)
-    runtime.begin_try(None)
-    runtime._take_in()
-    assert list(runtime.agents) == [0, 1]
     cells, present = [], []
-    for _ in range(30):
-        runtime.tick_once()
+    for tick in range(30):
+        if tick == 0:
+            runtime.run_try(1, None)  # the try starts: agent 1 is taken in, tick 0 played
+            assert list(runtime.agents) == [0, 1]
+        else:
+            runtime.tick_once()
         cells.append(int(runtime.world.agent_cell[0, 1]))
         present.append(bool(runtime.world.agent_present[1]))
     assert present == [True] * 20 + [False] * 10  # present up to tick 19, out with tick 20

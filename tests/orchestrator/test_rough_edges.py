@@ -22,7 +22,7 @@ from orchestrator.progress import Progress
 from protocol import provenance
 from protocol.arguments import int_in
 from protocol.seeds import world_seed
-from tests.orchestrator.igrl_process import IGRL, igrl, igrl_json
+from tests.orchestrator.igrl_process import igrl, igrl_json
 from world_service.engine import CubeWorld
 from world_service.maps import parse_map, render_map
 
@@ -214,11 +214,9 @@ def test_max_memory_is_in_gigabytes(tmp_path):
 @pytest.mark.parametrize("value, backend", [("false", "compiled"), ("No", "compiled"), ("0", "compiled"),
                                             ("1", "pure-python")])
 def test_igrl_pure_python_is_off_for_0_false_and_no(value, backend):
-    env = {**os.environ, "IGRL_PURE_PYTHON": value}
-    done = subprocess.run([str(IGRL), "step", "-", "--actions", "E,W", "--json"], input="......\n.YybB.\n......\n",
-                          capture_output=True, text=True, timeout=60, env=env)
-    assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["provenance"]["backend"] == backend
+    done = igrl_json("step", "-", "--actions", "E,W", stdin="......\n.YybB.\n......\n",
+                     env={**os.environ, "IGRL_PURE_PYTHON": value})
+    assert done["provenance"]["backend"] == backend
 
 
 def test_provenance_names_the_commit_and_says_dirty_when_tracked_files_differ(tmp_path, monkeypatch):
