@@ -5,12 +5,11 @@ orchestrator for ORPHANED_AFTER seconds it stops waiting and exits (docs/protoco
 
 from __future__ import annotations
 
-import os
-import signal
 import time
 
 from agent_worker.registry import LearnerSpec
 from agent_worker.worker import ORPHANED_AFTER
+from orchestrator.launch import kill
 from orchestrator.zenoh_runtime import RuntimeFailure, ZenohRuntime
 from protocol import messages as m
 from protocol.keys import Keys
@@ -35,8 +34,7 @@ def test_a_worker_whose_world_is_gone_rejoins_the_next_one_as_ordered(procs, end
     worker = procs.start("w", "agent_worker", ["--run", RUN, "--connect", endpoint, "--colour", "yellow",
                                                "--label", "first", "--stand-by", "w"])
     assert watcher.event("attached").label == "first"
-    os.killpg(world.process.pid, signal.SIGKILL)
-    world.process.wait()
+    kill(world)
     world = start_world(procs, RUN, endpoint)  # the orders go through it (the peers' links are the world's)
     watcher.wait_world()
 
@@ -52,8 +50,7 @@ def test_a_worker_whose_world_is_gone_rejoins_the_next_one_as_ordered(procs, end
     assert (attached.label, attached.colour, attached.agent) == ("second", 1, 0)
     assert worker.process.poll() is None
 
-    os.killpg(world.process.pid, signal.SIGKILL)  # and again: a rejoined worker stands by when its world goes
-    world.process.wait()
+    kill(world)  # and again: a rejoined worker stands by when its world goes
     start_world(procs, RUN, endpoint)
     watcher.wait_world()
     time.sleep(ORPHANED_AFTER + 1)  # with its orchestrator there, a worker waits longer than ORPHANED_AFTER
@@ -75,7 +72,7 @@ def test_a_worker_standing_by_with_no_orchestrator_exits(procs, endpoint, sessio
     worker = procs.start("w", "agent_worker", ["--run", RUN, "--connect", endpoint, "--colour", "yellow",
                                                "--stand-by", "w"])
     watcher.event("attached")
-    os.killpg(world.process.pid, signal.SIGKILL)
+    kill(world)
     gone = time.monotonic()
     assert worker.process.wait(ORPHANED_AFTER + 10) == 1
     assert ORPHANED_AFTER <= time.monotonic() - gone

@@ -5,7 +5,6 @@ with agents joining mid-run by cloning, and with junk on the wire."""
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -20,7 +19,7 @@ from agent_worker.registry import LearnerSpec
 from orchestrator.curriculum import Curriculum, Experiment, load_curriculum
 from orchestrator.inprocess import InProcessRuntime
 from orchestrator.journal import Journal
-from orchestrator.launch import Child, Processes
+from orchestrator.launch import Child, Processes, kill
 from orchestrator.runtime import in_process
 from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
@@ -172,8 +171,7 @@ def test_a_child_that_ignores_sigterm_is_killed_once_the_grace_is_over(tmp_path)
         assert child.process.poll() == -9 and time.monotonic() - began < 10
     finally:
         if child.process.poll() is None:  # not killed: do it here, then fail
-            os.killpg(child.process.pid, signal.SIGKILL)
-            child.process.wait()
+            kill(child)
 
 
 def test_kill_9_of_a_worker_mid_run_is_noticed_at_once(tmp_path):
