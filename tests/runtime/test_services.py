@@ -258,7 +258,7 @@ def test_a_world_given_a_secret_file_answers_only_sessions_that_know_the_secret(
         assert watcher.control("status")["tick"] == 0
     with open_session([ANY_LOOPBACK_PORT], [endpoint], secret=None) as stranger:
         asked = stranger.get(Keys("secret").control, payload=m.encode(m.Control("status", {})), timeout=3)
-        assert [reply for reply in asked] == [] and list(stranger.info.peers_zid()) == []
+        assert list(asked) == [] and list(stranger.info.peers_zid()) == []
 
 
 def test_watch_and_attach_with_no_world_there_say_so_in_one_line(endpoint):
