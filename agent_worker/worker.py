@@ -7,8 +7,9 @@ world (the in-process layout), one message in and one out per tick.
     declare agent/<id>/tick subscriber, agent/<id>/policy queryable, then the liveliness
     token agent/<id>/alive: the world attaches the agent when it sees the token
     the main thread receives its ticks itself (`protocol.inbox`: no hand-over from zenoh's
-    thread on the hot path); policy queries are answered on zenoh's thread, under the lock
-    that the tick holds
+    thread on the hot path), over the world's local link where it can open it
+    (`protocol.local_link`: a worker on the world's machine), else over zenoh; policy queries
+    are answered on zenoh's thread, under the lock that the tick holds
     per tick: observe the rewards, begin a try if asked, act -> actions on agent/<id>/action
     Stop, a signal, or the world's liveliness gone -> checkpoint, Leave, exit
     (a worker of `igrl run`, given a name to stand by under: the world gone -> checkpoint, then
@@ -34,9 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+from protocol import local_link
 from protocol import messages as m
 from protocol import secret as run_secret
-from protocol.inbox import HOT, Inbox
+from protocol.inbox import CLOSED, HOT, REJECTED, Inbox, LinkInbox
 from protocol.keys import Keys
 from protocol.provenance import provenance
 from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, RELIABLE, ask, open_session
@@ -52,6 +54,8 @@ STAND_BY_TIMEOUT = 60.0
 """Seconds a worker of `igrl run` whose world is gone waits for the order to rejoin the next one."""
 ORPHANED_AFTER = 10.0
 """... and seconds without the run's orchestrator (its liveliness token) after which it stops waiting."""
+LINK_CLOSED_GRACE = 2.0
+"""Seconds a worker whose local link the world closed waits to see whether the world is gone."""
 
 
 class WorkerError(RuntimeError):
@@ -129,12 +133,18 @@ class Worker:
         self._raw, self._reward = np.zeros(1, dtype=np.int64), np.zeros(1)  # a world of one: reused
         self._ticks = (m.Tick, m.Stop) if self.batch == 1 else (m.Ticks, m.Stop)  # the world's form, as it takes ours
         s, agent = session, self.agent
-        self.inbox = Inbox(s, self.keys.tick(agent), self.keys.tick(agent), 0.5)
+        link = self._open_link()
+        if link is None:
+            self.inbox = Inbox(s, self.keys.tick(agent), self.keys.tick(agent), 0.5)
+            self._actions = s.declare_publisher(self.keys.action(agent), congestion_control=RELIABLE)
+        else:
+            self.inbox = LinkInbox(s, self.keys.tick(agent))
+            self._actions = self.inbox.add(link, self.keys.tick(agent))
+        self.linked = link is not None
         self._declared = [
             s.declare_queryable(self.keys.policy(agent), self._policy),
             s.liveliness().declare_subscriber(self.keys.world_alive, self.inbox.callback("world"), history=True),
         ]
-        self._actions = s.declare_publisher(self.keys.action(agent), congestion_control=RELIABLE)
         self._token = s.liveliness().declare_token(self.keys.alive(agent))  # last: the world attaches us now
 
     def _join(self) -> m.Welcome:
@@ -150,6 +160,24 @@ class Worker:
                           f"{', '.join(self.config.connect) or 'the listen endpoints'} "
                           f"within {self.config.join_timeout:g} s{run_secret.hint()}")
 
+    def _open_link(self):
+        """The world's local link, opened for this agent (a socket), or None: the world offers
+        none, this machine cannot open it (another machine's), or the world said no."""
+        hello = m.encode(m.LinkRequest(self.agent, self.welcome.token))
+        sock, answer = local_link.open_link(self.welcome.link, hello, self.config.join_timeout)
+        if sock is None:
+            return None
+        try:
+            reply = m.decode(answer, m.Done, m.Failed)
+        except m.ProtocolError:
+            reply = None
+        if not isinstance(reply, m.Done):
+            log.warning("agent %d: the world's local link refused it (%s): playing over zenoh", self.agent,
+                        getattr(reply, "reason", "no valid answer"))
+            sock.close()
+            return None
+        return sock
+
     # ------------------------------------------------------------ the loop
 
     def serve(self, stop) -> None:
@@ -163,7 +191,11 @@ class Worker:
                 continue
             if item[0] == HOT:
                 with self.lock:
-                    self._tick(item[1])
+                    self._tick(item[1][1])
+            elif item[0] == REJECTED:
+                self._rejected(item[1][1])
+            elif item[0] == CLOSED:
+                self._link_closed()
             elif not str(item[1].kind).endswith("PUT"):
                 self._world_gone()
 
@@ -173,14 +205,24 @@ class Worker:
         while not self.reason and (item := self.inbox.next(due)) is not None:
             if item[0] == HOT:
                 with self.lock:
-                    self._tick(item[1])
+                    self._tick(item[1][1])
         if not self.reason:
             self.world_gone = True
             self.reason = "the world service is gone"
 
-    def _tick(self, sample) -> None:
+    def _link_closed(self) -> None:
+        """The world closed this agent's link without a stop: it is gone (its token goes too,
+        within a moment), or it detached the agent and its stop was cut off."""
+        due = time.monotonic() + LINK_CLOSED_GRACE
+        while (item := self.inbox.next(due)) is not None:
+            if item[0] == "world" and not str(item[1].kind).endswith("PUT"):
+                self.world_gone = True
+                self.reason = "the world service is gone"
+                return
+        self.reason = "the world closed its local link"
+
+    def _tick(self, payload: bytes) -> None:
         try:
-            payload = sample.payload.to_bytes()
             number = m.check_signed(payload, self.welcome.tick_key, self._signed)  # from its world, new, or refused
             message = m.decode(payload, *self._ticks)
             self._signed = number
@@ -194,10 +236,7 @@ class Worker:
                 else:
                     raw[0] = message.obs
         except m.ProtocolError as error:
-            self.rejections[error.kind] += 1
-            log.log(logging.WARNING if self.rejections[error.kind] == 1 else logging.DEBUG,
-                    "agent %d: rejected a message on its tick key (%d of kind %s so far): %s", self.agent,
-                    self.rejections[error.kind], error.kind, error)
+            self._rejected(error)
             return
         if type(message) is m.Stop:
             self.reason = f"stopped by the world: {message.reason}"
@@ -212,6 +251,12 @@ class Worker:
         self._actions.put(m.encode(m.answer_for(self.agent, message.tick, self.welcome.token, actions, self.batch)))
         if self.checkpoint and self.ticks - self._checkpointed_at >= self.config.checkpoint_every:
             self.save()
+
+    def _rejected(self, error: m.ProtocolError) -> None:
+        self.rejections[error.kind] += 1
+        log.log(logging.WARNING if self.rejections[error.kind] == 1 else logging.DEBUG,
+                "agent %d: rejected a message on its tick key (%d of kind %s so far): %s", self.agent,
+                self.rejections[error.kind], error.kind, error)
 
     def _policy(self, query) -> None:
         try:
@@ -380,6 +425,7 @@ def _play(config: WorkerConfig, session, stop: threading.Event, running: list[Wo
     where = f"; parameters saved to {saved}" if saved else ""
     refused = "".join(f", {n} {kind}" for kind, n in sorted(worker.rejections.items()))
     print(f"{prog}: agent {worker.agent} ({m.COLOURS[config.colour]}, {config.learner.name}) "
-          f"acted {worker.ticks} ticks in {time.monotonic() - began:.1f} s, {worker.reason}{where}"
+          f"acted {worker.ticks} ticks in {time.monotonic() - began:.1f} s "
+          f"{'over the local link' if worker.linked else 'over zenoh'}, {worker.reason}{where}"
           + (f"; refused on its tick key{refused[1:]}" if refused else ""), file=sys.stderr, flush=True)
     return worker

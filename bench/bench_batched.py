@@ -9,8 +9,10 @@ learned in the 2-agent 2-cube curriculum, so that fusions and reward updates hap
 rate of a real run), N/2 cubes (2 for N = 2), tries of 100 ticks from random placement.
 In-process: `InProcessRuntime` in this process, on one core.  Process: a world service of B
 worlds and N worker processes over zenoh on loopback (`ZenohRuntime`, as `igrl run --batch
-B`), timed by the orchestrator from the first try's request to the last one's reply.  Rounds
-alternate the two; medians are shown, with the ratio of the medians.  Memory: the resident set
+B`), the ticks and actions over the local link (the default), and again over zenoh alone (as
+`igrl run --no-local-link`), timed by the orchestrator from the first try's request to the
+last one's reply.  Rounds alternate the three; medians are shown, with the ratio of the
+medians (the local link's to the in-process rate).  Memory: the resident set
 and its peak of worker 0, from /proc.
 """
 
@@ -54,12 +56,12 @@ def in_process_rate(agents: int, batch: int, tables: PolicyTables, seconds: floa
     return ticks * batch * agents / (time.perf_counter() - start)
 
 
-def process_rate(agents: int, batch: int, tables: PolicyTables, seconds: float, run_dir: Path
-                 ) -> tuple[float, float, float]:
+def process_rate(agents: int, batch: int, tables: PolicyTables, seconds: float, run_dir: Path,
+                 local_link: bool = True) -> tuple[float, float, float]:
     """Agent-steps per second over processes, and worker 0's resident and peak memory (MB)."""
     width, height, _, cubes, _ = setting(agents, batch)
     runtime = ZenohRuntime(f"bench{agents}x{batch}", SEED, Rules(), run_dir, free_loopback_endpoint(),
-                           checkpoint_every=10**9, batch=batch)
+                           checkpoint_every=10**9, batch=batch, local_link=local_link)
     try:
         runtime.configure(width, height, alternating_colours(cubes))
         colours = alternating_colours(agents)
@@ -92,12 +94,13 @@ def main() -> None:
     args = parser.parse_args()
     tables = learned_tables(args.params)
     if not args.json:
-        print(f"{'N':>3}{'B':>6}{'in-process /s':>16}{'processes /s':>15}{'ratio':>7}{'worker RSS':>12}{'peak':>9}")
+        print(f"{'N':>3}{'B':>6}{'in-process /s':>16}{'zenoh only /s':>15}{'processes /s':>15}{'ratio':>7}"
+              f"{'worker RSS':>12}{'peak':>9}")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for agents in (int(x) for x in args.workers.split(",")):
             for batch in (int(x) for x in args.batches.split(",")):
-                local, remote, rss, peak = [], [], [], []
+                local, remote, zenoh_only, rss, peak = [], [], [], [], []
                 for r in range(args.rounds):
                     local.append(in_process_rate(agents, batch, tables, args.seconds))
                     rate, resident, high = process_rate(agents, batch, tables, args.seconds,
@@ -105,14 +108,18 @@ def main() -> None:
                     remote.append(rate)
                     rss.append(resident)
                     peak.append(high)
+                    zenoh_only.append(process_rate(agents, batch, tables, args.seconds,
+                                                   Path(tmp) / f"{agents}-{batch}-{r}-zenoh", local_link=False)[0])
                 row = {"workers": agents, "batch": batch, "in_process": round(statistics.median(local)),
+                       "zenoh_only": round(statistics.median(zenoh_only)),
                        "processes": round(statistics.median(remote)), "in_process_all": [round(x) for x in local],
-                       "processes_all": [round(x) for x in remote],
+                       "zenoh_only_all": [round(x) for x in zenoh_only], "processes_all": [round(x) for x in remote],
                        "worker_rss_mb": round(statistics.median(rss), 1), "worker_peak_mb": round(max(peak), 1)}
                 row["ratio"] = round(row["processes"] / row["in_process"], 2)
                 rows.append(row)
                 if not args.json:
-                    print(f"{agents:>3}{batch:>6}{row['in_process']:>16,}{row['processes']:>15,}{row['ratio']:>7}"
+                    print(f"{agents:>3}{batch:>6}{row['in_process']:>16,}{row['zenoh_only']:>15,}"
+                          f"{row['processes']:>15,}{row['ratio']:>7}"
                           f"{row['worker_rss_mb']:>9} MB{row['worker_peak_mb']:>6} MB", flush=True)
     if args.json:
         print(json.dumps(rows, indent=2))

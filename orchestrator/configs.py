@@ -97,6 +97,8 @@ class ZenohConfig:
     """The world publishes the whole grid (igrl watch)."""
     max_restarts: int = DEFAULT_MAX_RESTARTS
     """Deaths of the world or a worker survived by restarting every process and rewinding."""
+    local_link: bool = True
+    """The world offers its workers a local link for their ticks and actions (False: all over zenoh)."""
 
 
 @dataclass(frozen=True, eq=False)

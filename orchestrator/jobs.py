@@ -143,7 +143,8 @@ def run(job: TrainConfig, zenoh: ZenohConfig = ZenohConfig(), *, stop: threading
                 runtime = ZenohRuntime(zenoh.run_id, job.seed, config.rules, run_dir, where, world=job.world,
                                        deadline=zenoh.deadline, max_misses=zenoh.max_misses,
                                        checkpoint_every=job.checkpoint_every, view=zenoh.view, batch=config.batch,
-                                       secret=secret, standing_by=[c for c in standing_by if c.process.poll() is None],
+                                       local_link=zenoh.local_link, secret=secret,
+                                       standing_by=[c for c in standing_by if c.process.poll() is None],
                                        labels_from=0 if previous is None else previous.launched)
                 break
             except RuntimeFailure:

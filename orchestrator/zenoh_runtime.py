@@ -63,7 +63,7 @@ class ZenohRuntime:
 
     def __init__(self, run: str, seed: int, rules: Rules, run_dir: Path, endpoint: str, world: int = 0,
                  deadline: float = 2.0, max_misses: int = 3, checkpoint_every: int = 10_000,
-                 view: bool = False, listen: str = ANY_LOOPBACK_PORT, batch: int = 1,
+                 view: bool = False, listen: str = ANY_LOOPBACK_PORT, batch: int = 1, local_link: bool = True,
                  secret: str | None = None, placements: Mapping[str, Placement] | None = None,
                  standing_by: list[Child] = (), labels_from: int = 0) -> None:
         self.keys, self.run, self.endpoint = Keys(run), run, endpoint
@@ -96,6 +96,8 @@ class ZenohRuntime:
                       "--rules", json.dumps(rules.as_dict()), "--log-level", "info", "--orchestrated"]
         if view:
             world_args.append("--view")
+        if not local_link:
+            world_args.append("--no-local-link")
         self.world = self.processes.start("world", "world_service", world_args)
         self.session = None
         try:

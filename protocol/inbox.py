@@ -12,19 +12,30 @@ wake-ups and never items, from whoever they come.
 
     inbox = Inbox(session, hot_key, wake_key, period)
     session.declare_queryable(key, inbox.callback("control"))
-    item = inbox.next(due)          # ("hot", sample), (kind, payload), or None at `due`
+    item = inbox.next(due)          # ("hot", (key, bytes)), (kind, payload), or None at `due`
     inbox.interrupt()               # from a signal handler: next() returns None now
     inbox.close()
+
+`LinkInbox` is the same with local links (`protocol.local_link`) beside zenoh: hot messages
+arrive on Unix sockets as well, and the main thread waits on them with `select`.
 """
 
 from __future__ import annotations
 
+import os
 import queue
+import selectors
+import socket
 import threading
 import time
 from collections.abc import Callable
 
+from .local_link import Link
+
 HOT = "hot"
+LINK, REJECTED, CLOSED = "link", "rejected", "closed"
+"""Items of a LinkInbox: a new link's first frame, (Link, bytes); a link closed for what it
+sent, (its key, ProtocolError); a bound link the other end closed, its key."""
 
 
 class Inbox:
@@ -64,7 +75,7 @@ class Inbox:
             sample = self._hot.recv()
             self._blocked_since = None
             if len(sample.payload):
-                return HOT, sample
+                return HOT, (str(sample.key_expr), sample.payload.to_bytes())
 
     def interrupt(self) -> None:
         """Make `next` return None now (safe from a signal handler)."""
@@ -88,3 +99,124 @@ class Inbox:
         self._watchdog.join(timeout=2.0)
         self._waker.undeclare()
         self._hot.undeclare()
+
+
+class LinkInbox:
+    """An inbox whose hot messages come over local links as well as over zenoh.  The main
+    thread waits in `select` on the links' sockets, the listening socket (the world's) and a
+    pipe; zenoh's samples, hot or not, are queued by callbacks, which write to the pipe to
+    wake it.  Interface of `Inbox`, and:
+
+        link = inbox.add(sock, key)     # a connected link; its frames are hot items of `key`
+        (LINK, (link, frame))           # a link accepted on the listener: its first frame;
+        link.key = key                  #   bound, its later frames are hot items of `key`;
+        link.undeclare()                #   or closed
+    """
+
+    def __init__(self, session, hot_key: str, listener: socket.socket | None = None,
+                 send_timeout: float | None = None) -> None:
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._send_timeout = send_timeout
+        self._listener = listener
+        self._selector = selectors.DefaultSelector()
+        self._wake_read, self._wake_write = os.pipe()
+        os.set_blocking(self._wake_read, False)
+        os.set_blocking(self._wake_write, False)
+        self._selector.register(self._wake_read, selectors.EVENT_READ, None)
+        if listener is not None:
+            self._selector.register(listener, selectors.EVENT_READ, listener)
+        self._interrupted = False
+        self._hot = session.declare_subscriber(hot_key, self._zenoh_hot)
+
+    def callback(self, kind: str) -> Callable:
+        def put(payload) -> None:
+            self._put((kind, payload))
+        return put
+
+    def _zenoh_hot(self, sample) -> None:
+        payload = sample.payload.to_bytes()
+        if payload:
+            self._put((HOT, (str(sample.key_expr), payload)))
+
+    def _put(self, item) -> None:
+        self._queue.put(item)
+        self._wake()
+
+    def _wake(self) -> None:
+        try:
+            os.write(self._wake_write, b"x")
+        except (BlockingIOError, OSError):  # the pipe is full (it will wake) or closed
+            pass
+
+    def add(self, sock: socket.socket, key: str | None) -> Link:
+        link = Link(sock, key, self._send_timeout)
+        link.on_close = self._forget
+        self._selector.register(link, selectors.EVENT_READ, link)
+        return link
+
+    def _forget(self, link: Link) -> None:
+        try:
+            self._selector.unregister(link)
+        except (KeyError, ValueError):
+            pass
+
+    def next(self, due: float | None) -> tuple[str, object] | None:
+        while True:
+            if self._interrupted:
+                self._interrupted = False
+                return None
+            try:
+                return self._queue.get_nowait()
+            except queue.Empty:
+                pass
+            timeout = None if due is None else due - time.monotonic()
+            if timeout is not None and timeout <= 0:
+                return None
+            for selected, _ in self._selector.select(timeout):
+                self._read(selected.data)
+
+    def _read(self, source) -> None:
+        if source is None:
+            try:
+                while os.read(self._wake_read, 4096):
+                    pass
+            except BlockingIOError:
+                pass
+        elif source is self._listener:
+            try:
+                sock, _ = self._listener.accept()
+            except OSError:
+                return
+            self.add(sock, None)
+        elif not source.closed:
+            self._frames(source)
+
+    def _frames(self, link: Link) -> None:
+        frames = link.received()
+        if frames is None:
+            link.undeclare()
+            if link.key is not None:
+                self._queue.put((CLOSED, link.key))
+            return
+        for payload in frames:
+            if link.key is not None:
+                self._queue.put((HOT, (link.key, payload)))
+            elif not link.greeted:  # an accepted link's first frame: for the service to bind (or close)
+                link.greeted = True
+                self._queue.put((LINK, (link, payload)))
+        if link.junk is not None:
+            self._queue.put((REJECTED, (link.key, link.junk)))
+            link.undeclare()
+
+    def interrupt(self) -> None:
+        self._interrupted = True
+        self._wake()
+
+    def close(self) -> None:
+        self._hot.undeclare()
+        for selected in list(self._selector.get_map().values()):
+            if isinstance(selected.data, Link):
+                selected.data.undeclare()
+        self._selector.close()
+        os.close(self._wake_read)
+        os.close(self._wake_write)

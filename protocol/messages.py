@@ -198,13 +198,16 @@ class Welcome(Message):
     rules: dict = field(default_factory=dict)
     tick_key: bytes = b""
     """The key of the MAC the world puts on this agent's ticks and stops (section 6), sent to it alone."""
+    link: str = ""
+    """The path of the world's local link socket (protocol.local_link); empty: none."""
 
     @classmethod
     def read(cls, d):
         return cls(int_field(d, "agent", 0, I63), int_field(d, "colour", 0, 1), str_field(d, "token", 64),
                    str_field(d, "run", 64),
                    seeds_field(d, "world_seeds"), int_field(d, "tick", 0, I63), table_field(d, "rules"),
-                   bytes_field(d, "tick_key") if "tick_key" in d else b"")
+                   bytes_field(d, "tick_key") if "tick_key" in d else b"",
+                   str_field(d, "link", 4096) if "link" in d else "")
 
 
 @dataclass(slots=True)
@@ -335,6 +338,19 @@ class Leave(Message):
     """agent -> world (agent/<id>/action): the agent leaves; its cell is freed at the next tick."""
 
     TYPE: ClassVar[str] = "leave"
+    agent: int
+    token: str
+
+    @classmethod
+    def read(cls, d):
+        return cls(int_field(d, "agent", 0, I63), str_field(d, "token", 64))
+
+
+@dataclass(slots=True)
+class LinkRequest(Message):
+    """agent -> world (the first frame on a local link): this link carries the agent's hot messages."""
+
+    TYPE: ClassVar[str] = "link"
     agent: int
     token: str
 
@@ -550,8 +566,8 @@ class View(Message):
 
 
 TYPES: dict[str, type[Message]] = {
-    cls.TYPE: cls for cls in (JoinRequest, Welcome, Refused, Tick, Action, Ticks, Actions, Leave, Stop, PolicyGet,
-                              PolicySet, Policy, Control, Done, Failed, Metrics, Event, View, Rejoin)
+    cls.TYPE: cls for cls in (JoinRequest, Welcome, Refused, Tick, Action, Ticks, Actions, Leave, LinkRequest, Stop,
+                              PolicyGet, PolicySet, Policy, Control, Done, Failed, Metrics, Event, View, Rejoin)
 }
 
 # ------------------------------------------------------------------ codec

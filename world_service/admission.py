@@ -40,6 +40,8 @@ class Agent:
     acted: int | None = None
     """The last tick whose action the world took from it (what a replay needs of a leave)."""
     publisher: object = None
+    link: object = None
+    """Its worker's local link (protocol.local_link.Link), if it has one: its publisher once attached."""
 
 
 class Admission:

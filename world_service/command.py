@@ -76,6 +76,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--orchestrated", action="store_true",
                         help="shut down (every agent stopped) when the orchestrator's liveliness token is gone "
                              "(igrl run starts its world so)")
+    parser.add_argument("--no-local-link", action="store_true",
+                        help="carry every agent's ticks and actions over zenoh, also for workers on this machine "
+                             "(default: they get a local link, a Unix socket, which is faster)")
     parser.add_argument("--log-level", default="warning", choices=("debug", "info", "warning", "error"))
     add_rules_arguments(parser)
     parser.add_argument("--rules", type=rules_json, metavar="JSON",
@@ -89,7 +92,8 @@ def config_from(args: argparse.Namespace) -> WorldConfig:
         raise ValueError(f"{args.cubes} cubes do not fit the inner cells of {args.width}x{args.height}")
     return WorldConfig(args.run, args.seed, args.world, args.batch, args.width, args.height, args.cubes,
                        args.rules or rules_from(args), args.deadline, args.max_misses, listen, connect,
-                       args.free_run, args.view, orchestrated=args.orchestrated)
+                       args.free_run, args.view, orchestrated=args.orchestrated,
+                       local_link=not args.no_local_link)
 
 
 def run(args: argparse.Namespace) -> int:

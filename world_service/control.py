@@ -66,9 +66,10 @@ def status(world: WorldService, args: dict) -> dict:
     return {
         "tick": world.engine.tick, "batch": world.batch, "world_seeds": [int(s) for s in world.world_seeds],
         "width": world.engine.width, "height": world.engine.height, "fusions": world.fusions,
-        "missed": world.missed, "rejections": dict(world.rejections),
+        "missed": world.missed, "rejections": dict(world.rejections), "link": world.link_path,
         "agents": [{"agent": a.id, "colour": a.colour, "learner": a.learner, "label": a.label,
-                    "attached": a.attached} for a in sorted(world.agents.values(), key=lambda a: a.id)],
+                    "attached": a.attached, "linked": a.link is not None}
+                   for a in sorted(world.agents.values(), key=lambda a: a.id)],
     }
 
 

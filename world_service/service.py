@@ -2,8 +2,9 @@
 the in-process runtime (`world_service.lockstep`; docs/protocol.md has the sequences).
 
 Everything arrives in one inbox (`protocol.inbox`): agents' actions and leaves, which the
-main thread receives itself from a zenoh FIFO channel, and join and control queries and
-agents' liveliness, which zenoh callbacks only enqueue.  A tick, while a try is played:
+main thread receives itself (from a zenoh FIFO channel, or from the local links of the
+workers on this machine, `protocol.local_link`), and join and control queries and agents'
+liveliness, which zenoh callbacks only enqueue.  A tick, while a try is played:
 
     at the tick boundary: welcome joins, attach agents that are ready, free the cells of
                           agents that left
@@ -31,8 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from protocol import local_link
 from protocol import messages as m
-from protocol.inbox import HOT, Inbox
+from protocol.inbox import HOT, LINK, REJECTED, Inbox, LinkInbox
 from protocol.keys import Keys
 from protocol.seeds import world_seeds
 from protocol.session import RELIABLE, open_session
@@ -77,6 +79,8 @@ class WorldConfig:
     attach agents only where the run can replay it: at the start of a try, or those the
     orchestrator said it is starting (control `expect`) with any waiting ahead of them."""
     metrics_every: float = 1.0
+    local_link: bool = False
+    """Offer the workers on this machine a local link (protocol.local_link) for their ticks and actions."""
 
 
 class WorldService:
@@ -103,8 +107,14 @@ class WorldService:
         self._metrics_at = time.monotonic()
         self._ticks_since = 0
         s = session
-        self.inbox = Inbox(s, self.keys.every_action, self.keys.action("wake"),
-                           min(0.2, max(0.001, config.deadline / 4)))
+        self.link_path = ""
+        if config.local_link and local_link.AVAILABLE:
+            listener, self.link_path = local_link.listen()
+            self.inbox = LinkInbox(s, self.keys.every_action, listener, send_timeout=config.deadline)
+            self._listener = listener
+        else:
+            self.inbox = Inbox(s, self.keys.every_action, self.keys.action("wake"),
+                               min(0.2, max(0.001, config.deadline / 4)))
         self._declared = [
             s.declare_queryable(self.keys.join, self.inbox.callback("join")),
             s.declare_queryable(self.keys.control, self.inbox.callback("control")),
@@ -152,6 +162,9 @@ class WorldService:
         for declared in self._declared:
             declared.undeclare()
         self.inbox.close()
+        if self.link_path:
+            self._listener.close()
+            local_link.remove(self.link_path)
         self._token.undeclare()
 
     def _handle(self, item) -> None:
@@ -167,6 +180,10 @@ class WorldService:
             self._alive(payload)
         elif kind == HOT:
             self._agent_message(payload, None, None)
+        elif kind == LINK:
+            self._link(*payload)
+        elif kind == REJECTED:
+            self._reject(payload[1], "a local link")
         elif kind == "orchestrator" and not str(payload.kind).endswith("PUT"):
             log.warning("the orchestrator is gone: shutting down")
             self.stopping.set()
@@ -192,7 +209,26 @@ class WorldService:
         log.info("agent %d (%s, %s, %r) welcomed", agent.id, m.COLOURS[agent.colour], agent.learner, agent.label)
         _reply(query, self.keys.join, m.Welcome(agent.id, agent.colour, agent.token, self.config.run,
                                                 [int(s) for s in self.world_seeds], self.engine.tick,
-                                                self.config.rules.as_dict(), agent.tick_key))
+                                                self.config.rules.as_dict(), agent.tick_key, self.link_path))
+
+    def _link(self, link, hello: bytes) -> None:
+        """A worker's local link: it carries the hot messages of the agent whose token it shows,
+        welcomed and not yet attached (the worker links before it declares its liveliness)."""
+        try:
+            request = m.decode(hello, m.LinkRequest)
+            agent = self.agents.get(request.agent)
+            if agent is None or agent.attached or agent.link is not None:
+                raise m.ProtocolError("agent", f"agent {request.agent} is not waiting to be attached")
+            if not secrets.compare_digest(request.token, agent.token):
+                raise m.ProtocolError("token", f"wrong token for agent {request.agent}")
+        except m.ProtocolError as error:
+            self._reject(error, "a local link")
+            link.put(m.encode(m.Failed(str(error))))
+            link.undeclare()
+            return
+        link.key = self.keys.action(agent.id)
+        agent.link = link
+        link.put(m.encode(m.Done("link", {"agent": agent.id})))
 
     def _alive(self, sample) -> None:
         agent = self.agents.get(self.keys.agent_of(sample.key_expr))
@@ -216,7 +252,8 @@ class WorldService:
         while (agent := self.admission.next_to_attach(self.engine.n_agents, only_expected)) is not None:
             self.core.add_agent(agent.colour)  # its first tick begins a try
             self.admission.attach(agent)
-            agent.publisher = self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
+            agent.publisher = agent.link or \
+                self.session.declare_publisher(self.keys.tick(agent.id), congestion_control=RELIABLE)
             self._event("attached", agent)
 
     def _expire_pending(self) -> None:
@@ -228,6 +265,8 @@ class WorldService:
             elif (agent := self.admission.next_expired(self.engine.n_agents, time.monotonic())) is not None:
                 self._give_up_slot(agent.colour)
                 self.admission.forget(agent)
+                if agent.link is not None:
+                    agent.link.undeclare()
                 log.warning("agent %d never got ready; its id is given up", agent.id)
                 self._event("expired", agent, "its worker never got ready")
             else:
@@ -248,6 +287,8 @@ class WorldService:
 
     def _drop(self, agent: Agent, kind: str, reason: str) -> None:
         self.admission.forget(agent)
+        if agent.link is not None and not agent.attached:
+            agent.link.undeclare()
         if agent.attached:
             self.core.remove_agent(agent.id)
             if kind != "left" and agent.publisher is not None:
@@ -279,15 +320,16 @@ class WorldService:
 
     # ------------------------------------------------------------ messages from agents
 
-    def _agent_message(self, sample, tick: int | None, answers: dict | None) -> None:
-        """An action or a leave; `answers` collects the actions of tick `tick`, if one is played."""
+    def _agent_message(self, hot: tuple[str, bytes], tick: int | None, answers: dict | None) -> None:
+        """An action or a leave (its key, its bytes); `answers` collects the actions of tick
+        `tick`, if one is played."""
+        key, payload = hot
         try:
-            message = m.decode(_sample_payload(sample), *self._answers)
+            message = m.decode(payload, *self._answers)
             agent = self.agents.get(message.agent)
-            key = str(sample.key_expr)
             if self.admission.sender_of(key) != message.agent \
                     or agent is None or not agent.attached:
-                raise m.ProtocolError("agent", f"agent {message.agent} on key {sample.key_expr} is not attached there")
+                raise m.ProtocolError("agent", f"agent {message.agent} on key {key} is not attached there")
             if not secrets.compare_digest(message.token, agent.token):
                 raise m.ProtocolError("token", f"wrong token for agent {message.agent}")
             if isinstance(message, m.Leave):
@@ -302,7 +344,7 @@ class WorldService:
                 raise m.ProtocolError("field", "an action answers a perception; None answers a reward only")
             answers[message.agent] = actions
         except m.ProtocolError as error:
-            self._reject(error, str(sample.key_expr))
+            self._reject(error, key)
 
     def _reject(self, error: m.ProtocolError, where: str) -> None:
         self.rejections[error.kind] += 1
@@ -437,10 +479,6 @@ class WorldService:
 
 def _payload(query) -> bytes:
     return b"" if query.payload is None else query.payload.to_bytes()
-
-
-def _sample_payload(sample) -> bytes:
-    return sample.payload.to_bytes()
 
 
 def _reply(query, key: str, message: m.Message) -> None:

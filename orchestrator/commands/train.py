@@ -78,6 +78,9 @@ def add_parsers(sub, formatter) -> None:
     group.add_argument("--max-restarts", type=int_in(0), default=DEFAULT_MAX_RESTARTS,
                        help="deaths of the world or a worker survived: each stops every process, starts them "
                             "anew and rewinds the run to its last checkpoint (default %(default)s)")
+    group.add_argument("--no-local-link", action="store_true",
+                       help="carry the workers' ticks and actions over zenoh too (default: over a local link, "
+                            "a Unix socket to the world, which is faster)")
     p.set_defaults(handler=run)
 
 
@@ -160,7 +163,7 @@ def train(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     job = job_from(args, args.batch or DEFAULT_BATCH, args.world or 0)
     zenoh = ZenohConfig(args.run_id, args.listen, args.deadline, args.max_misses, args.run_dir, args.view,
-                        args.max_restarts)
+                        args.max_restarts, not args.no_local_link)
     return shown_job(args, job, f"run {args.run_id}",
                      lambda stop, shown: api.run(job, zenoh, stop=stop, reporter=shown), run_dir_of(job, zenoh),
                      args.max_restarts)

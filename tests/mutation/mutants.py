@@ -978,8 +978,8 @@ FIFTH_ROUND: tuple[Mutant, ...] = (
            "if value < low or (high is not None and value > high):",
            "if value < low or (high is not None and value >= high):", OFF_BY_ONE, CLI),
     Mutant("inbox5-wake-ups-taken-as-messages", "protocol/inbox.py",
-           "            if len(sample.payload):\n                return HOT, sample\n",
-           "            return HOT, sample\n", SKIPPED, PROTOCOL),
+           "            if len(sample.payload):\n                return HOT, (str(sample.key_expr),",
+           "            if True:\n                return HOT, (str(sample.key_expr),", SKIPPED, PROTOCOL),
     Mutant("buffers5-int-one-past-the-top-taken", "protocol/buffers.py",
            "<= value < 1 << (bits - 1):", "<= value <= 1 << (bits - 1):", OFF_BY_ONE, LEARNERS),
 )

@@ -17,10 +17,11 @@ from protocol.keys import Keys, check_run_id
 EXAMPLES = [
     m.JoinRequest(1, "olpomdp", "w1"), m.JoinRequest(0, "olpomdp", "w2", m.ANY_BATCH),
     m.Welcome(3, 1, "ab" * 8, "main", [2**64 - 1, 5], 7, {"fusion_reward": 5.0}),
+    m.Welcome(3, 1, "ab" * 8, "main", [5], 7, {}, bytes(32), "/tmp/igrl-link-x/world.sock"),
     m.Refused("full"), m.Tick(12, 1023, 5.0, True), m.Tick(12, None, 0.0, False), m.Action(3, 12, "ab" * 8, 2),
     m.Action(3, 12, "ab" * 8, None), m.Ticks(12, b"\1\0\2\0", b"\0" * 16, True), m.Ticks(12, None, b"\0" * 16, False),
     m.Actions(3, 12, "ab" * 8, b"\1\2"), m.Actions(3, 12, "ab" * 8, None),
-    m.Leave(3, "ab" * 8), m.Stop("bye"), m.PolicyGet(), m.PolicyGet(2),
+    m.Leave(3, "ab" * 8), m.LinkRequest(3, "ab" * 8), m.Stop("bye"), m.PolicyGet(), m.PolicyGet(2),
     m.PolicySet([1, 256, 4], b"\0" * 8192, {"cloned_from": 0}), m.PolicySet([1, 256, 4], b"\0" * 8192, {}, 1),
     m.Policy(3, {"name": "olpomdp", "config": {}}, [2, 256, 4], b"\0" * 16384, 99, {}),
     m.Control("try", {"ticks": 5, "map": None}), m.Done("try", {"fusions": b"\0" * 8}), m.Failed("no"),

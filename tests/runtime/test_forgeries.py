@@ -49,16 +49,16 @@ def forge(endpoint: str, secret: str | None, keys: Keys, stop: threading.Event, 
                 answered.append("join")
 
 
-def trained_then_running(tmp_path: Path, run_id: str) -> tuple[subprocess.Popen, str, Path]:
-    """`igrl train` of the job into train.npz, then `igrl run` of it into run.npz on a free
-    loopback port: the run, its endpoint, and its secret file once written."""
+def trained_then_running(tmp_path: Path, run_id: str, *extra: str) -> tuple[subprocess.Popen, str, Path]:
+    """`igrl train` of the job into train.npz, then `igrl run` of it (with `extra` options) into
+    run.npz on a free loopback port: the run, its endpoint, and its secret file once written."""
     curriculum = tmp_path / "c.toml"
     curriculum.write_text(CURRICULUM)
     subprocess.run([IGRL, "train", "--curriculum", str(curriculum), *JOB, "--out", str(tmp_path / "train.npz")],
                    check=True)
     endpoint = free_loopback_endpoint()
     run = subprocess.Popen([IGRL, "run", "--curriculum", str(curriculum), *JOB, "--out", str(tmp_path / "run.npz"),
-                            "--run-id", run_id, "--listen", endpoint], stderr=subprocess.PIPE, text=True)
+                            "--run-id", run_id, "--listen", endpoint, *extra], stderr=subprocess.PIPE, text=True)
     secret_file = tmp_path / "run.npz.run" / "secret"
     deadline = time.monotonic() + 60
     while not secret_file.exists() and time.monotonic() < deadline and run.poll() is None:
@@ -129,8 +129,9 @@ def insider(endpoint: str, secret: str, keys: Keys, stop: threading.Event, sent:
 def test_a_process_of_the_run_cannot_tick_or_stop_a_worker(tmp_path):
     """Ticks and stops carry the world's MAC for that agent, with a rising number (docs/protocol.md,
     section 6): a process that has the run's secret, sees the real ticks and replays, alters and
-    forges them, changes nothing, and the workers say they refused them."""
-    run, endpoint, secret_file = trained_then_running(tmp_path, "inside")
+    forges them, changes nothing, and the workers say they refused them.  (Over zenoh: on the
+    local link, the default, no other process sees the ticks at all.)"""
+    run, endpoint, secret_file = trained_then_running(tmp_path, "inside", "--no-local-link")
     out = tmp_path / "run.npz"
     stop, sent = threading.Event(), []
     forger = threading.Thread(target=insider, args=(endpoint, run_secret.read_file(secret_file), Keys("inside"),
@@ -159,7 +160,7 @@ def test_a_worker_refuses_replayed_altered_and_unsigned_ticks_and_stops(procs, s
 
     from tests.runtime.conftest import Watcher, start_worker, start_world
 
-    start_world(procs, "forged", endpoint, "--batch", "2", "--free-run", "50")
+    start_world(procs, "forged", endpoint, "--batch", "2", "--free-run", "50", "--no-local-link")
     watcher = Watcher(session, "forged")
     watcher.wait_world()
     worker = start_worker(procs, "forged", endpoint, "yellow", "y")

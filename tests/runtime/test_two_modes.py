@@ -44,8 +44,9 @@ def grown(curriculum: Curriculum, agents: int, cubes: int, tries: int) -> Curric
     return Curriculum(curriculum.experiments + (experiment,))
 
 
-def zenoh_run(config: RunConfig, run_dir: Path, run: str):
-    runtime = ZenohRuntime(run, config.seed, config.rules, run_dir, free_loopback_endpoint(), batch=config.batch)
+def zenoh_run(config: RunConfig, run_dir: Path, run: str, local_link: bool = True):
+    runtime = ZenohRuntime(run, config.seed, config.rules, run_dir, free_loopback_endpoint(), batch=config.batch,
+                           local_link=local_link)
     try:
         return run_curriculum(config, runtime)
     finally:
@@ -58,15 +59,17 @@ def assert_same(a, b) -> None:
     assert a.tables.meta["agents"] == b.tables.meta["agents"]
 
 
-@pytest.mark.parametrize("learner, batch, rules", [
-    pytest.param(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1, Rules(), marks=pytest.mark.slow),
-    (LearnerSpec("qlearning"), 1, Rules()),
-    (LearnerSpec("olpomdp"), 5, Rules(fusion_needs_both_agent_colours=False, fusion_reward=2.5, respawn_delay=2))])
-def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner, batch, rules):
+@pytest.mark.parametrize("learner, batch, rules, local_link", [
+    pytest.param(LearnerSpec("olpomdp", {"alpha": 0.3, "beta": 0.8}), 1, Rules(), True, marks=pytest.mark.slow),
+    (LearnerSpec("qlearning"), 1, Rules(), True),
+    (LearnerSpec("olpomdp"), 5, Rules(fusion_needs_both_agent_colours=False, fusion_reward=2.5, respawn_delay=2), True),
+    (LearnerSpec("olpomdp"), 3, Rules(), False)])
+def test_a_fixed_roster_gives_the_in_process_trajectory(tmp_path, learner, batch, rules, local_link):
+    """Over the local link (igrl's default) and over zenoh alone (`--no-local-link`)."""
     config = RunConfig(short_paper(), seed=SEED, batch=batch, learner=learner, window=200, rules=rules)
     inprocess = train_in_process(config)
     assert np.abs(inprocess.tables.theta).sum() > 0 and sum(e.mean for e in inprocess.curve.efficiency) > 0
-    assert_same(inprocess, zenoh_run(config, tmp_path, "fixed"))
+    assert_same(inprocess, zenoh_run(config, tmp_path, "fixed", local_link))
 
 
 @pytest.mark.parametrize("batch", [pytest.param(1, marks=pytest.mark.slow), 4])

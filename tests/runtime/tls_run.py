@@ -40,7 +40,8 @@ def main(folder: str, curriculum: str, seed: str, batch: str, address_a: str, na
                                   ("--listen", f"tls/{address_b}:0", *tls_options(certificates, "agent"))),
     }
     runtime = ZenohRuntime(RUN, config.seed, config.rules, folder_path / "run", endpoint, batch=config.batch,
-                           listen=f"tls/{address_a}:0", placements=placements)
+                           listen=f"tls/{address_a}:0", placements=placements,
+                           local_link=False)  # the namespaces share a file system: across machines, no link
     try:
         due = time.monotonic() + 60
         while not (folder_path / "go").exists():

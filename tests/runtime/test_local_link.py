@@ -1,0 +1,120 @@
+"""The local link (docs/protocol.md, section 6, "The local link"): a worker on the world's
+machine gets its ticks and sends its actions over the world's Unix socket, which only the
+world's user may open; a link is taken only with the token of a welcomed agent not yet
+attached, and junk on it is refused, counted and closes it, while the world plays on."""
+
+from __future__ import annotations
+
+import os
+import socket
+import stat
+import struct
+import time
+from pathlib import Path
+
+from protocol import messages as m
+from protocol.session import ask
+from tests.runtime.conftest import Watcher, start_worker, start_world
+
+
+def linked(path: str, first_frame: bytes) -> tuple[socket.socket, bytes | None]:
+    """A connection to the world's link that sent `first_frame`, and the world's answer (None:
+    it closed the link without one)."""
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.settimeout(10)
+    sock.connect(path)
+    sock.sendall(first_frame)
+    header = sock.recv(4, socket.MSG_WAITALL)
+    if len(header) < 4:
+        return sock, None
+    return sock, sock.recv(struct.unpack("<I", header)[0], socket.MSG_WAITALL)
+
+
+def frame(payload: bytes) -> bytes:
+    return struct.pack("<I", len(payload)) + payload
+
+
+def closed(sock: socket.socket) -> bool:
+    try:
+        return sock.recv(1) == b""
+    except ConnectionResetError:
+        return True
+
+
+def test_a_worker_on_the_worlds_machine_plays_over_the_link_in_a_directory_of_its_users(procs, session, endpoint):
+    start_world(procs, "linked", endpoint, "--batch", "2", "--free-run", "50")
+    watcher = Watcher(session, "linked")
+    watcher.wait_world()
+    worker = start_worker(procs, "linked", endpoint, "yellow", "y")
+    agent = watcher.event("attached").agent
+    status = watcher.control("status")
+    assert [(a["agent"], a["attached"], a["linked"]) for a in status["agents"]] == [(agent, True, True)]
+    path = Path(status["link"])
+    assert stat.S_ISSOCK(path.stat().st_mode) and stat.S_IMODE(path.parent.stat().st_mode) == 0o700
+    ticked = watcher.control("status")["tick"]
+    deadline = time.monotonic() + 20
+    while watcher.control("status")["tick"] < ticked + 100 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert watcher.control("status")["tick"] >= ticked + 100  # it plays on, over the link
+    worker.process.terminate()
+    assert worker.process.wait(20) == 0
+    assert "over the local link, stopped by a signal" in (procs.log_dir / "y.log").read_text()
+
+
+def test_without_the_link_a_worker_plays_over_zenoh(procs, session, endpoint):
+    start_world(procs, "unlinked", endpoint, "--free-run", "50", "--no-local-link")
+    watcher = Watcher(session, "unlinked")
+    watcher.wait_world()
+    worker = start_worker(procs, "unlinked", endpoint, "blue", "b")
+    watcher.event("attached")
+    status = watcher.control("status")
+    assert status["link"] == "" and [a["linked"] for a in status["agents"]] == [False]
+    worker.process.terminate()
+    assert worker.process.wait(20) == 0
+    assert "over zenoh, stopped by a signal" in (procs.log_dir / "b.log").read_text()
+
+
+def test_a_link_is_taken_only_with_a_waiting_agents_token_and_junk_on_it_is_counted(procs, session, endpoint):
+    start_world(procs, "links", endpoint, "--batch", "2", "--free-run", "50")
+    watcher = Watcher(session, "links")
+    watcher.wait_world()
+    start_worker(procs, "links", endpoint, "yellow", "y")
+    real = watcher.event("attached").agent
+    path = watcher.control("status")["link"]
+    # this test joins as an agent too: welcomed (a token), never ready (no liveliness token)
+    answer = ask(session, watcher.keys.join, m.encode(m.JoinRequest(1, "mine", "forger", m.ANY_BATCH)), 10.0)
+    welcome = m.decode(answer, m.Welcome)
+    assert welcome.link == path
+
+    def refused(first_frame: bytes) -> str | None:
+        sock, answer = linked(path, first_frame)
+        try:
+            assert closed(sock)
+            return None if answer is None else m.decode(answer, m.Failed).reason
+        finally:
+            sock.close()
+
+    assert "wrong token" in refused(frame(m.encode(m.LinkRequest(welcome.agent, "0" * 16))))
+    assert "not waiting to be attached" in refused(frame(m.encode(m.LinkRequest(real, welcome.token))))
+    assert "not waiting to be attached" in refused(frame(m.encode(m.LinkRequest(999, welcome.token))))
+    assert refused(frame(b"\x01junk")) is not None
+    assert refused(struct.pack("<I", m.MAX_MESSAGE_BYTES + 1)) is None  # its length alone closes it
+    # its own link, then an action for the real agent on it: not that agent's key
+    own, answer = linked(path, frame(m.encode(m.LinkRequest(welcome.agent, welcome.token))))
+    try:
+        assert m.decode(answer, m.Done).result == {"agent": welcome.agent}
+        own.sendall(frame(m.encode(m.Actions(real, 0, welcome.token, bytes(2)))))
+        deadline = time.monotonic() + 20
+        while welcome.agent in [a["agent"] for a in watcher.control("status")["agents"]] \
+                and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert closed(own)  # never ready: its id is given up, and its link closed
+    finally:
+        own.close()
+    status = watcher.control("status")
+    assert status["rejections"] == {"token": 1, "agent": 3, "garbage": 1, "oversized": 1}
+    assert [(a["agent"], a["attached"], a["linked"]) for a in status["agents"]] == [(real, True, True)]
+    ticked = status["tick"]
+    time.sleep(0.5)
+    assert watcher.control("status")["tick"] > ticked  # the world plays on with the real worker
+    assert os.path.exists(path)
