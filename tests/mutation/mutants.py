@@ -290,12 +290,12 @@ FIRST_ROUND: tuple[Mutant, ...] = (
 OR = "tests/orchestrator/"
 AW = "tests/agent_worker/"
 WORLD_SERVICE = (WORLD_RULES, REJECTIONS, ADMISSION, RT + "test_batched_services.py", RT + "test_services.py",
-                 RT + "test_missed_deadlines.py")
+                 RT + "test_missed_deadlines.py", RT + "test_local_link.py")
 """world_service/service.py, admission.py, control.py, command.py: the runtime tests that drive a world service."""
 LOCKSTEP = WORLD_SERVICE + (OR + "test_reproducibility.py", GROWTH)
 """world_service/lockstep.py, the core of both runtimes: the world service's tests and the in-process ones."""
 WORKER = (RT + "test_growth_values_over_zenoh.py", RT + "test_forgeries.py", RT + "test_services.py",
-          RT + "test_missed_deadlines.py", AW + "test_params.py")
+          RT + "test_missed_deadlines.py", AW + "test_params.py", RT + "test_local_link.py")
 WORKER_COMMAND = (AW + "test_params.py", RT + "test_services.py", OR + "test_cli_refusals.py",
                   OR + "test_rough_edges.py")
 LEARNERS = (AW + "test_learners.py", AW + "test_tabular_twin.py", AW + "test_step.py")
@@ -316,7 +316,8 @@ SWEEP = (OR + "test_sweeps.py", OR + "test_experiments.py", RT + "test_experimen
 CLI = (OR + "test_cli.py", OR + "test_cli_refusals.py", OR + "test_rough_edges.py", OR + "test_json_docs.py")
 """orchestrator/commands/*.py and job_setup.py: the command line's tests."""
 API = (OR + "test_api.py", RT + "test_api_docs.py", RT + "test_api_run.py")
-PROTOCOL = (MESSAGES, REJECTIONS, RT + "test_forgeries.py", "tests/protocol/test_inbox.py")
+PROTOCOL = (MESSAGES, REJECTIONS, RT + "test_forgeries.py", "tests/protocol/test_inbox.py",
+            "tests/protocol/test_local_link.py", RT + "test_local_link.py")
 SESSION = ("tests/protocol/test_secret.py", "tests/protocol/test_tls.py", RT + "test_tls_netns.py",
            RT + "test_services.py")
 SEEDS = ("tests/protocol/test_seeds.py", MESSAGES, OR + "test_reproducibility.py")
