@@ -3,7 +3,7 @@ index by position instead of by id, a swapped pair, a wrong constant, a rejectio
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
 puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
 
-Seven rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+Eight rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
 it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
 alone, repeating none of the first round's edits; each of its mutants runs the whole test files
 of its module's area (one constant per module below), not tests picked to catch it.  THIRD_ROUND
@@ -11,7 +11,8 @@ was written the same way, repeating no edit of the first two, FOURTH_ROUND the s
 (from the product code and docs/, no test read), repeating no edit of the first three,
 FIFTH_ROUND the same way again, repeating no edit of the first four, aimed at the modules and
 functions they left untouched, SIXTH_ROUND the same way again, repeating no edit of the first
-five, and SEVENTH_ROUND the same way once more, repeating no edit of the first six."""
+five, SEVENTH_ROUND the same way once more, repeating no edit of the first six, and EIGHTH_ROUND
+the same way again, repeating no edit of the first seven."""
 
 from __future__ import annotations
 
@@ -1341,7 +1342,157 @@ SEVENTH_ROUND: tuple[Mutant, ...] = (
            "(subparsers.get(command) or self).error(", "self.error(", SKIPPED, CLI),
 )
 
+# ---------------------------------------------------------------------------------------- the eighth round
+# Written later again from the product code and docs/ alone (no test file read), repeating no edit
+# of the first seven rounds, weighed toward the local link, the newest code: its framing and the
+# socket's directory (protocol/local_link.py), LinkInbox, the world's `_link`, the link's part in
+# attaching, dropping and the welcome, status's `linked`, the worker's opening of the link, its
+# grace when the link closes and its last line, and `--no-local-link` through igrl world, igrl run,
+# the api and the runtime; and elsewhere toward what the rounds before visited least: the shared
+# command-line helpers and exit statuses, igrl evaluate and igrl perceive, progress, the in-process
+# runtime's try, tick, clock and skipped ids, a child's log, the rules' vocabulary, observations,
+# pictures, Q-learning's bootstrap and bounds, the registry, the heuristic's walk, the step's and
+# the reduction's tables, world seeds, configs, argument types, replay's --out and the supervisor's
+# checkpoints.  Each mutant runs the area constant of its module, as the rounds before:
+# protocol/local_link.py and inbox.py PROTOCOL, world_service/service.py, control.py and command.py
+# WORLD_SERVICE, agent_worker/worker.py WORKER, orchestrator/jobs.py and configs.py API.
+
+EIGHTH_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ protocol/local_link.py, inbox.py (the local link)
+    Mutant("link8-frame-length-big-endian", "protocol/local_link.py",
+           'HEADER = struct.Struct("<I")', 'HEADER = struct.Struct(">I")', CONSTANT, PROTOCOL),
+    Mutant("link8-frame-of-the-largest-size-refused", "protocol/local_link.py",
+           "            if size > MAX_MESSAGE_BYTES:\n                self.junk",
+           "            if size >= MAX_MESSAGE_BYTES:\n                self.junk", OFF_BY_ONE, PROTOCOL),
+    Mutant("link8-socket-directory-open-to-every-user", "protocol/local_link.py",
+           'directory = tempfile.mkdtemp(prefix="igrl-link-")  # mode 0700',
+           'directory = tempfile.mkdtemp(prefix="igrl-link-"); os.chmod(directory, 0o755)', CONSTANT, PROTOCOL),
+    Mutant("inbox8-oversized-frame-not-counted", "protocol/inbox.py",
+           "            self._queue.put((REJECTED, (link.key, link.junk)))\n", "", SKIPPED, PROTOCOL),
+    Mutant("inbox8-every-frame-of-an-unbound-link-handed-over", "protocol/inbox.py",
+           "            elif not link.greeted:", "            else:", SKIPPED, PROTOCOL),
+    # ------------------------------------------------------------ world_service/service.py, control.py, command.py
+    Mutant("service8-link-with-a-wrong-token-counted-as-agent", "world_service/service.py",
+           'raise m.ProtocolError("token", f"wrong token for agent {request.agent}")',
+           'raise m.ProtocolError("agent", f"wrong token for agent {request.agent}")', OTHER_KIND, WORLD_SERVICE),
+    Mutant("service8-link-token-unchecked", "world_service/service.py",
+           "if not secrets.compare_digest(request.token, agent.token):", "if not request.token:", SKIPPED,
+           WORLD_SERVICE),
+    Mutant("service8-refused-link-left-open", "world_service/service.py",
+           "            link.undeclare()\n            return\n", "            return\n", SKIPPED, WORLD_SERVICE),
+    Mutant("service8-detached-agents-link-closed-before-its-stop", "world_service/service.py",
+           "if agent.link is not None and not agent.attached:", "if agent.link is not None and agent.attached:",
+           SWAPPED, WORLD_SERVICE),
+    Mutant("service8-no-local-link-ignored", "world_service/service.py",
+           "if config.local_link and local_link.AVAILABLE:", "if local_link.AVAILABLE:", SKIPPED, WORLD_SERVICE),
+    Mutant("service8-linked-agents-ticks-published-on-zenoh", "world_service/service.py",
+           "agent.publisher = agent.link or \\", "agent.publisher = \\", SKIPPED, WORLD_SERVICE),
+    Mutant("service8-welcome-names-no-link", "world_service/service.py",
+           "agent.tick_key, self.link_path))", "agent.tick_key))", SKIPPED, WORLD_SERVICE),
+    Mutant("control8-status-says-every-attached-agent-linked", "world_service/control.py",
+           '"linked": a.link is not None}', '"linked": a.publisher is not None}', CONSTANT, WORLD_SERVICE),
+    Mutant("world-command8-local-link-only-with-no-local-link", "world_service/command.py",
+           "local_link=not args.no_local_link)", "local_link=args.no_local_link)", SWAPPED, WORLD_SERVICE),
+    # ------------------------------------------------------------ agent_worker/worker.py (the link's side of a worker)
+    Mutant("worker8-closed-link-without-grace-hides-the-worlds-loss", "agent_worker/worker.py",
+           "LINK_CLOSED_GRACE = 2.0", "LINK_CLOSED_GRACE = 0.0", CONSTANT, WORKER),
+    Mutant("worker8-refused-link-played-over", "agent_worker/worker.py",
+           "if not isinstance(reply, m.Done):", "if reply is None:", SKIPPED, WORKER),
+    Mutant("worker8-last-line-names-the-other-transport", "agent_worker/worker.py",
+           "'over the local link' if worker.linked else 'over zenoh'",
+           "'over zenoh' if worker.linked else 'over the local link'", SWAPPED, WORKER),
+    # ------------------------------------------------------------ --no-local-link: commands/train.py, zenoh_runtime.py,
+    Mutant("cli8-run-no-local-link-ignored", "orchestrator/commands/train.py",
+           "args.max_restarts, not args.no_local_link)", "args.max_restarts)", SKIPPED, CLI),
+    Mutant("zenoh-runtime8-world-offers-the-link-regardless", "orchestrator/zenoh_runtime.py",
+           '        if not local_link:\n            world_args.append("--no-local-link")\n', "", SKIPPED,
+           ZENOH_RUNTIME),
+    Mutant("jobs8-local-link-setting-not-passed-on", "orchestrator/jobs.py",
+           "local_link=zenoh.local_link, secret=secret,", "secret=secret,", SKIPPED, API),
+    # ------------------------------------------------------------ the command line: commands/common.py, evaluate.py, in
+    Mutant("cli8-size-sets-the-width-alone", "orchestrator/commands/common.py",
+           "args.width = args.height = args.size", "args.width = args.size", SKIPPED, CLI),
+    Mutant("cli8-usage-error-exits-1", "orchestrator/commands/common.py",
+           "EXIT_USAGE = 2", "EXIT_USAGE = 1", CONSTANT, CLI),
+    Mutant("cli8-evaluate-random-and-heuristic-swapped", "orchestrator/commands/evaluate.py",
+           'baseline = "random" if args.random else "heuristic" if args.heuristic else None',
+           'baseline = "heuristic" if args.random else "random" if args.heuristic else None', SWAPPED, CLI),
+    Mutant("cli8-evaluate-json-series-and-ticks-swapped", "orchestrator/commands/evaluate.py",
+           '"series": args.series, "ticks": args.ticks,', '"series": args.ticks, "ticks": args.series,', SWAPPED,
+           CLI),
+    Mutant("cli8-perceive-reduced-and-turns-swapped", "orchestrator/commands/inspect.py",
+           "reduced, turns = reduce(p.raw[0])", "turns, reduced = reduce(p.raw[0])", SWAPPED, CLI),
+    Mutant("cli8-interrupt-exits-1", "orchestrator/cli.py",
+           "        return EXIT_INTERRUPTED\n    return status or 0",
+           "        return EXIT_RUNTIME\n    return status or 0", CONSTANT, CLI),
+    Mutant("progress8-time-left-counts-the-work-done", "orchestrator/progress.py",
+           "(self.total - done) / rate", "self.total / rate", SKIPPED, CLI),
+    Mutant("arguments8-lowest-integer-refused", "protocol/arguments.py",
+           "if value < low or (high", "if value <= low or (high", OFF_BY_ONE, CLI),
+    Mutant("arguments8-json-array-taken-as-an-object", "protocol/arguments.py",
+           "if not isinstance(value, dict):", "if value is None:", SKIPPED, CLI),
+    Mutant("replay8-out-unchecked-before-the-replay", "orchestrator/commands/replay.py",
+           '    check_output(str(out), "--out")\n', "", SKIPPED, REPLAY),
+    # ------------------------------------------------------------ orchestrator/inprocess.py (TRAINING), launch.py, supe
+    Mutant("inprocess8-skipped-id-keeps-its-cell", "orchestrator/inprocess.py",
+           "        agent = core.add_agent(colour)  # the slot is used and freed, as the world service does it\n"
+           "        core.remove_agent(agent)\n",
+           "        agent = core.add_agent(colour)  # the slot is used and freed, as the world service does it\n",
+           SKIPPED, TRAINING),
+    Mutant("inprocess8-first-configure-ignores-the-tick", "orchestrator/inprocess.py",
+           "            if tick is not None:\n                self.core.world.tick = tick\n", "", SKIPPED, TRAINING),
+    Mutant("inprocess8-agents-stepped-by-position", "orchestrator/inprocess.py",
+           "        for agent, step in self.steps.items():\n            actions[:, agent]",
+           "        for agent, step in enumerate(self.steps.values()):\n            actions[:, agent]", BY_POSITION,
+           TRAINING),
+    Mutant("inprocess8-more-ticks-of-a-try-placed-anew", "orchestrator/inprocess.py",
+           "        if place:\n            self.begin_try(start)\n", "        self.begin_try(start)\n", SKIPPED,
+           TRAINING),
+    Mutant("launch8-restarted-child-overwrites-its-log", "orchestrator/launch.py",
+           'with open(log, "ab") as out:', 'with open(log, "wb") as out:', CONSTANT, ZENOH_RUNTIME),
+    Mutant("supervision8-checkpoints-not-passed-on", "orchestrator/supervision.py",
+           "        if chained is not None:\n            chained(tables)\n", "", SKIPPED, SUPERVISION),
+    # ------------------------------------------------------------ orchestrator/configs.py (API)
+    Mutant("configs8-params-and-baseline-together-taken", "orchestrator/configs.py",
+           "if (self.params is None) == (self.baseline is None):", "if self.params is None and self.baseline is None:",
+           SKIPPED, API),
+    Mutant("configs8-default-batch-16", "orchestrator/configs.py",
+           "DEFAULT_BATCH = 32", "DEFAULT_BATCH = 16", CONSTANT, API),
+    # ------------------------------------------------------------ world_service: rules, picture; protocol: observations
+    Mutant("rules8-inner-cells-filled-with-cubes-refused", "world_service/rules.py",
+           "cubes <= (width - 2) * (height - 2)", "cubes < (width - 2) * (height - 2)", OFF_BY_ONE, ENGINE),
+    Mutant("rules8-alternating-roster-starts-blue", "world_service/rules.py",
+           "return tuple(i % 2 for i in range(n))", "return tuple((i + 1) % 2 for i in range(n))", OFF_BY_ONE,
+           ENGINE),
+    Mutant("picture8-agents-drawn-transposed", "world_service/picture.py",
+           "codes[p.y, p.x] = AGENT + p.colour", "codes[p.x, p.y] = AGENT + p.colour", SWAPPED, PERCEPTION),
+    Mutant("observations8-yellow-cube-sector-masked-to-two-bits", "protocol/observations.py",
+           "(raw >> 5) & 7", "(raw >> 5) & 3", CONSTANT, PERCEPTION),
+    Mutant("seeds8-world-seed-of-world-0-for-every-world", "protocol/seeds.py",
+           "return int(world_seeds(run_seed, 1, world)[0])", "return int(world_seeds(run_seed, world + 1)[0])",
+           BY_POSITION, SEEDS),
+    # ------------------------------------------------------------ agent_worker: qlearning, registry, heuristic, step, s
+    Mutant("qlearning8-gamma-1-taken", "agent_worker/qlearning.py",
+           "if not 0.0 <= gamma < 1.0:", "if not 0.0 <= gamma <= 1.0:", OFF_BY_ONE, LEARNERS),
+    Mutant("qlearning8-bootstrap-from-the-first-worlds-table", "agent_worker/qlearning.py",
+           "np.take(self._table, self._row0 + observations, axis=0)", "np.take(self._table, observations, axis=0)",
+           BY_POSITION, LEARNERS),
+    Mutant("registry8-olpomdp-beta-ignored", "agent_worker/registry.py",
+           "return Olpomdp(_zeros(n, params), seeds, agent_ids, alpha, beta)",
+           "return Olpomdp(_zeros(n, params), seeds, agent_ids, alpha)", SKIPPED, REGISTRY),
+    Mutant("heuristic8-north-east-cube-walked-north", "agent_worker/heuristic.py",
+           "TOWARD = {0: N, 1: E,", "TOWARD = {0: N, 1: N,", CONSTANT, HEURISTIC),
+    Mutant("step8-rewards-never-observed", "agent_worker/step.py",
+           "        self.acted = True\n        return actions", "        return actions", SKIPPED, STEP),
+    Mutant("symmetry8-near-bits-swapped-in-the-reduction", "agent_worker/symmetry.py",
+           "reduced = ((cy_turned * 8 + cb_turned) * 2 + ny) * 2 + nb",
+           "reduced = ((cy_turned * 8 + cb_turned) * 2 + nb) * 2 + ny", SWAPPED, STEP),
+    Mutant("worker-command8-no-default-world-endpoint", "agent_worker/command.py",
+           "tuple(args.connect or [DEFAULT_ENDPOINT])", "tuple(args.connect or [])", CONSTANT, WORKER_COMMAND),
+)
+
 ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND,
-                                        "4": FOURTH_ROUND, "5": FIFTH_ROUND, "6": SIXTH_ROUND, "7": SEVENTH_ROUND}
+                                        "4": FOURTH_ROUND, "5": FIFTH_ROUND, "6": SIXTH_ROUND, "7": SEVENTH_ROUND,
+                                        "8": EIGHTH_ROUND}
 MUTANTS: tuple[Mutant, ...] = (FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND + FIFTH_ROUND + SIXTH_ROUND
-                               + SEVENTH_ROUND)
+                               + SEVENTH_ROUND + EIGHTH_ROUND)
