@@ -107,11 +107,10 @@ class WorldService:
         self._metrics_at = time.monotonic()
         self._ticks_since = 0
         s = session
-        self.link_path = ""
-        if config.local_link and local_link.AVAILABLE:
-            listener, self.link_path = local_link.listen()
-            self.inbox = LinkInbox(s, self.keys.every_action, listener, send_timeout=config.deadline)
-            self._listener = listener
+        self._listener, self.link_path = local_link.listen() if config.local_link and local_link.AVAILABLE \
+            else (None, "")
+        if self._listener is not None:
+            self.inbox = LinkInbox(s, self.keys.every_action, self._listener, send_timeout=config.deadline)
         else:
             self.inbox = Inbox(s, self.keys.every_action, self.keys.action("wake"),
                                min(0.2, max(0.001, config.deadline / 4)))
@@ -162,7 +161,7 @@ class WorldService:
         for declared in self._declared:
             declared.undeclare()
         self.inbox.close()
-        if self.link_path:
+        if self._listener is not None:
             self._listener.close()
             local_link.remove(self.link_path)
         self._token.undeclare()
