@@ -1,5 +1,7 @@
 """Helpers shared by the tests."""
 
+from pathlib import Path
+
 import numpy as np
 
 from world_service.engine import CubeWorld
@@ -17,3 +19,9 @@ def step_names(world: CubeWorld, names: str):
     """Step with actions given as 'E W N' in agent-id order; returns the tick's result."""
     actions = np.array([[parse_action(a) for a in names.split()]])
     return world.step(actions)
+
+
+def workers_ends(run_dir: Path) -> list[str]:
+    """The last line of every worker of a run (`... acted N ticks in S s over the local link, why`)."""
+    return [line for log in (Path(run_dir) / "logs").glob("*.log") for line in log.read_text().splitlines()
+            if " acted " in line]

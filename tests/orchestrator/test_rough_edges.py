@@ -22,6 +22,8 @@ from orchestrator.progress import Progress
 from protocol import provenance
 from protocol.arguments import int_in
 from protocol.seeds import world_seed
+from protocol.session import free_loopback_endpoint
+from tests.helpers import workers_ends
 from tests.orchestrator.igrl_process import igrl, igrl_json
 from world_service.engine import CubeWorld
 from world_service.maps import parse_map, render_map
@@ -141,6 +143,13 @@ def test_a_run_whose_world_cannot_start_ends_with_status_1_and_the_worlds_error(
                     check=False)
     assert proc.returncode == 1 and proc.stderr.startswith("igrl run: error: the world service exited (status 2)")
     assert "Address already in use" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("option, transport", [((), "over the local link,"), (("--no-local-link",), "over zenoh,")])
+def test_igrl_runs_workers_play_over_the_local_link_unless_no_local_link(tmp_path, option, transport):
+    igrl("run", *TINY, "--out", tmp_path / "p.npz", "--listen", free_loopback_endpoint(), "--quiet", *option)
+    ends = workers_ends(tmp_path / "p.npz.run")
+    assert len(ends) == 2 and all(transport in line for line in ends), ends
 
 
 class Stream:

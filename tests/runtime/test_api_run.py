@@ -7,13 +7,16 @@ import socket
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from orchestrator import api
 from protocol import secret as run_secret
 from protocol.session import DEFAULT_ENDPOINT
+from tests.helpers import workers_ends
 
 
-def test_run_over_processes_gives_the_tables_of_train(tmp_path, endpoint):
+@pytest.mark.parametrize("local_link", [True, False])
+def test_run_over_processes_gives_the_tables_of_train(tmp_path, endpoint, local_link):
     job = api.TrainConfig(ticks=300, try_ticks=100, width=6, height=6, batch=2, seed=4, window=100,
                           out=tmp_path / "run.npz")
     heard = []
@@ -22,13 +25,16 @@ def test_run_over_processes_gives_the_tables_of_train(tmp_path, endpoint):
         def world_up(self, run_id, endpoint, secret_file, run_dir):
             heard.append((run_id, endpoint, secret_file.is_file(), run_dir))
 
-    ran = api.run(job, api.ZenohConfig(run_id="api", listen=endpoint), reporter=Listening())
+    ran = api.run(job, api.ZenohConfig(run_id="api", listen=endpoint, local_link=local_link), reporter=Listening())
     trained = api.train(replace(job, out=None))
     assert np.array_equal(ran.tables.theta, trained.tables.theta) and ran.complete
     assert np.array_equal(api.load_params(tmp_path / "run.npz").theta, trained.tables.theta)
     assert heard == [("api", endpoint, True, tmp_path / "run.npz.run")]
     assert ran.summary["runtime"] == "zenoh" and ran.summary["run_dir"] == str(tmp_path / "run.npz.run")
     assert (tmp_path / "run.npz.run" / "logs" / "world.log").is_file()
+    transport = "over the local link," if local_link else "over zenoh,"
+    ends = workers_ends(tmp_path / "run.npz.run")
+    assert len(ends) == 2 and all(transport in line for line in ends), ends
 
 
 def test_a_run_takes_igrl_secret_and_another_port_when_the_default_one_is_busy(tmp_path, monkeypatch):

@@ -6,11 +6,14 @@ attached, and junk on it is refused, counted and closes it, while the world play
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import stat
 import struct
 import time
 from pathlib import Path
+
+import zenoh
 
 from protocol import messages as m
 from protocol.session import ask
@@ -51,11 +54,15 @@ def test_a_worker_on_the_worlds_machine_plays_over_the_link_in_a_directory_of_it
     assert [(a["agent"], a["attached"], a["linked"]) for a in status["agents"]] == [(agent, True, True)]
     path = Path(status["link"])
     assert stat.S_ISSOCK(path.stat().st_mode) and stat.S_IMODE(path.parent.stat().st_mode) == 0o700
+    seen = []  # a peer on the agent's tick key sees none of its ticks: they go over the link alone
+    tap = session.declare_subscriber(watcher.keys.tick(agent), seen.append, allowed_origin=zenoh.Locality.REMOTE)
     ticked = watcher.control("status")["tick"]
     deadline = time.monotonic() + 20
     while watcher.control("status")["tick"] < ticked + 100 and time.monotonic() < deadline:
         time.sleep(0.05)
     assert watcher.control("status")["tick"] >= ticked + 100  # it plays on, over the link
+    tap.undeclare()
+    assert [s for s in seen if len(s.payload)] == []
     worker.process.terminate()
     assert worker.process.wait(20) == 0
     assert "over the local link, stopped by a signal" in (procs.log_dir / "y.log").read_text()
@@ -118,3 +125,18 @@ def test_a_link_is_taken_only_with_a_waiting_agents_token_and_junk_on_it_is_coun
     time.sleep(0.5)
     assert watcher.control("status")["tick"] > ticked  # the world plays on with the real worker
     assert os.path.exists(path)
+
+
+def test_a_linked_worker_whose_world_is_killed_says_the_world_is_gone(procs, session, endpoint):
+    """The link closes at once; the world's token goes a moment later: the worker waits for it
+    and ends as a worker whose world is gone (status 1: `igrl run` then has it stand by), not as
+    one the world closed the link on."""
+    world = start_world(procs, "killed", endpoint, "--free-run", "50")
+    watcher = Watcher(session, "killed")
+    watcher.wait_world()
+    worker = start_worker(procs, "killed", endpoint, "yellow", "y")
+    watcher.event("attached")
+    assert [a["linked"] for a in watcher.control("status")["agents"]] == [True]
+    os.kill(world.process.pid, signal.SIGKILL)
+    assert worker.process.wait(20) == 1
+    assert "over the local link, the world service is gone" in (procs.log_dir / "y.log").read_text()

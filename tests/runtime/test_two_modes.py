@@ -25,6 +25,7 @@ from orchestrator.training import RunConfig, run_curriculum, train_in_process
 from orchestrator.zenoh_runtime import ProcessDied, ZenohRuntime
 from protocol.seeds import world_seeds
 from protocol.session import free_loopback_endpoint
+from tests.helpers import workers_ends
 from tests.runtime.conftest import run_with_an_attach
 from world_service.maps import parse_map
 from world_service.rules import Rules, alternating_colours
@@ -45,12 +46,16 @@ def grown(curriculum: Curriculum, agents: int, cubes: int, tries: int) -> Curric
 
 
 def zenoh_run(config: RunConfig, run_dir: Path, run: str, local_link: bool = True):
+    """The run over processes; every worker said it played over the link (or over zenoh alone)."""
     runtime = ZenohRuntime(run, config.seed, config.rules, run_dir, free_loopback_endpoint(), batch=config.batch,
                            local_link=local_link)
     try:
-        return run_curriculum(config, runtime)
+        result = run_curriculum(config, runtime)
     finally:
         runtime.close()
+    ends = workers_ends(run_dir)
+    assert ends and all(("over the local link," if local_link else "over zenoh,") in line for line in ends), ends
+    return result
 
 
 def assert_same(a, b) -> None:
