@@ -7,11 +7,17 @@ from __future__ import annotations
 import socket
 import struct
 import threading
+import time
 
 from protocol import local_link
 from protocol.inbox import CLOSED, HOT, LINK, REJECTED, LinkInbox
 from protocol.messages import MAX_MESSAGE_BYTES
 from protocol.session import ANY_LOOPBACK_PORT, open_session
+
+
+def soon() -> float:
+    """A due time for `next`: an item missing makes the test fail, not hang."""
+    return time.monotonic() + 10.0
 
 
 def all_received(link: local_link.Link) -> list[bytes] | None:
@@ -71,7 +77,7 @@ def test_a_link_inbox_hands_over_a_new_links_first_frame_then_its_frames_in_orde
                 answer.append(reply)
             opening = threading.Thread(target=worker)
             opening.start()
-            kind, (link, first) = inbox.next(None)
+            kind, (link, first) = inbox.next(soon())
             assert (kind, first) == (LINK, b"hello")
             link.key = "link-test/agent/3"
             link.put(b"welcome aboard")
@@ -79,7 +85,7 @@ def test_a_link_inbox_hands_over_a_new_links_first_frame_then_its_frames_in_orde
             assert answer == [b"welcome aboard"]
             ours = sock[0]
             ours.sendall(b"".join(local_link.frame(p) for p in (b"1", b"2", b"3")) + struct.pack("<I", 70_000))
-            got = [inbox.next(None) for _ in range(4)]
+            got = [inbox.next(soon()) for _ in range(4)]
             assert got[:3] == [(HOT, ("link-test/agent/3", p)) for p in (b"1", b"2", b"3")]
             assert got[3][0] == REJECTED and got[3][1][1].kind == "oversized" and link.closed
             assert ours.recv(1) == b""  # closed for its junk
@@ -88,7 +94,7 @@ def test_a_link_inbox_hands_over_a_new_links_first_frame_then_its_frames_in_orde
             mine, far = socket.socketpair()
             other = inbox.add(mine, "link-test/agent/4")
             far.close()
-            assert inbox.next(None) == (CLOSED, "link-test/agent/4") and other.closed
+            assert inbox.next(soon()) == (CLOSED, "link-test/agent/4") and other.closed
         finally:
             inbox.close()
             listener.close()
