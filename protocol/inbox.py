@@ -31,6 +31,7 @@ import time
 from collections.abc import Callable
 
 from .local_link import Link
+from .messages import ProtocolError
 
 HOT = "hot"
 LINK, REJECTED, CLOSED = "link", "rejected", "closed"
@@ -204,6 +205,9 @@ class LinkInbox:
             elif not link.greeted:  # an accepted link's first frame: for the service to bind (or close)
                 link.greeted = True
                 self._queue.put((LINK, (link, payload)))
+            else:  # sent before the world's answer to the first: it speaks for no agent
+                self._queue.put((REJECTED, (None, ProtocolError("agent", "a frame on a local link before its "
+                                                                         "`link` was answered"))))
         if link.junk is not None:
             self._queue.put((REJECTED, (link.key, link.junk)))
             link.undeclare()

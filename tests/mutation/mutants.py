@@ -1370,7 +1370,7 @@ EIGHTH_ROUND: tuple[Mutant, ...] = (
     Mutant("inbox8-oversized-frame-not-counted", "protocol/inbox.py",
            "            self._queue.put((REJECTED, (link.key, link.junk)))\n", "", SKIPPED, PROTOCOL),
     Mutant("inbox8-every-frame-of-an-unbound-link-handed-over", "protocol/inbox.py",
-           "            elif not link.greeted:", "            else:", SKIPPED, PROTOCOL),
+           "            elif not link.greeted:", "            elif True:", SKIPPED, PROTOCOL),
     # ------------------------------------------------------------ world_service/service.py, control.py, command.py
     Mutant("service8-link-with-a-wrong-token-counted-as-agent", "world_service/service.py",
            'raise m.ProtocolError("token", f"wrong token for agent {request.agent}")',

@@ -106,8 +106,9 @@ def test_a_link_is_taken_only_with_a_waiting_agents_token_and_junk_on_it_is_coun
     assert "not waiting to be attached" in refused(frame(m.encode(m.LinkRequest(999, welcome.token))))
     assert refused(frame(b"\x01junk")) is not None
     assert refused(struct.pack("<I", m.MAX_MESSAGE_BYTES + 1)) is None  # its length alone closes it
-    # its own link, then an action for the real agent on it: not that agent's key
-    own, answer = linked(path, frame(m.encode(m.LinkRequest(welcome.agent, welcome.token))))
+    # its own link, with a frame sent before the answer (not taken), then an action for the real
+    # agent on it: not that agent's key
+    own, answer = linked(path, frame(m.encode(m.LinkRequest(welcome.agent, welcome.token))) + frame(b"early"))
     try:
         assert m.decode(answer, m.Done).result == {"agent": welcome.agent}
         own.sendall(frame(m.encode(m.Actions(real, 0, welcome.token, bytes(2)))))
@@ -119,7 +120,7 @@ def test_a_link_is_taken_only_with_a_waiting_agents_token_and_junk_on_it_is_coun
     finally:
         own.close()
     status = watcher.control("status")
-    assert status["rejections"] == {"token": 1, "agent": 3, "garbage": 1, "oversized": 1}
+    assert status["rejections"] == {"token": 1, "agent": 4, "garbage": 1, "oversized": 1}
     assert [(a["agent"], a["attached"], a["linked"]) for a in status["agents"]] == [(real, True, True)]
     ticked = status["tick"]
     time.sleep(0.5)
