@@ -15,8 +15,11 @@ from pathlib import Path
 
 import zenoh
 
+from agent_worker.worker import LINK_CLOSED_GRACE
+from protocol import local_link
 from protocol import messages as m
-from protocol.session import ask
+from protocol.keys import Keys
+from protocol.session import ask, open_session, token_present
 from tests.runtime.conftest import Watcher, start_worker, start_world
 
 
@@ -141,3 +144,41 @@ def test_a_linked_worker_whose_world_is_killed_says_the_world_is_gone(procs, ses
     os.kill(world.process.pid, signal.SIGKILL)
     assert worker.process.wait(20) == 1
     assert "over the local link, the world service is gone" in (procs.log_dir / "y.log").read_text()
+
+
+def test_a_worker_whose_link_is_refused_plays_over_zenoh(procs, endpoint):
+    """This test is the world: it welcomes the worker with a link, answers its `link` with an
+    `error` and closes the socket.  The worker goes on over zenoh, as protocol.md says; it does
+    not take the closed link for its world's end."""
+    listener, path = local_link.listen()
+    keys = Keys("refusing")
+    hello: list[bytes] = []
+
+    def welcome(query) -> None:
+        with query:
+            query.reply(keys.join, m.encode(m.Welcome(0, 0, "ab" * 8, "refusing", [5], 0, {}, bytes(32), path)))
+
+    try:
+        with open_session([endpoint], [], secret=None) as world:
+            world.declare_queryable(keys.join, welcome)
+            world_token = world.liveliness().declare_token(keys.world_alive)  # noqa: F841 (kept)
+            worker = start_worker(procs, "refusing", endpoint, "yellow", "y")
+            listener.settimeout(20)
+            sock, _ = listener.accept()
+            link = local_link.Link(sock, send_timeout=5)
+            while not (frames := link.received()):
+                assert frames is not None, "the worker closed the link without a word"
+            hello += frames
+            link.put(m.encode(m.Failed("no link for you")))
+            link.undeclare()
+            assert token_present(world, keys.alive(0), 20)  # it declared its token: it plays
+            time.sleep(LINK_CLOSED_GRACE + 1.0)
+            assert worker.process.poll() is None  # still there, waiting for ticks over zenoh
+            worker.process.terminate()
+            assert worker.process.wait(20) == 0
+    finally:
+        listener.close()
+        local_link.remove(path)
+    assert m.decode(hello[0], m.LinkRequest) == m.LinkRequest(0, "ab" * 8)
+    log = (procs.log_dir / "y.log").read_text()
+    assert "refused it (no link for you): playing over zenoh" in log and "over zenoh, stopped by a signal" in log
