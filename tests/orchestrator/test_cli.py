@@ -192,6 +192,19 @@ def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
     checkpoint = params_file.load(out)
     assert checkpoint.meta["complete"] is False and checkpoint.meta["ticks"] % 500 == 0
 
+
+def test_ctrl_c_of_a_command_without_a_run_exits_130_with_one_line(tmp_path):
+    """docs/cli.md, exit statuses: 130 when interrupted, for every command (here a long
+    `igrl evaluate`, which has no checkpoint to write)."""
+    command = ["evaluate", "--random", "--size", "8", "--agents", "2", "--cubes", "2", "--series", "1000",
+               "--ticks", "100000"]
+    proc = subprocess.Popen([str(IGRL), *command], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # well into the measure
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and stderr.strip() == "igrl evaluate: interrupted", stderr
+
 def test_igrl_watch_once_prints_one_line_of_a_running_world_and_ends(tmp_path):
     endpoint = free_loopback_endpoint()
     world = subprocess.Popen([sys.executable, "-m", "world_service", "--run", "watched-once", "--listen", endpoint,
