@@ -165,6 +165,9 @@ def test_an_agent_after_a_gap_in_the_ids_draws_as_its_id_says():
     runtime.add_agent(0, spec)
     runtime.skip_agent(1)
     assert runtime.add_agent(0, spec) == 2
+    runtime.begin_try(None)  # the id given up holds no cell: two agents placed, not three
+    assert runtime.world.agent_present.tolist() == [True, False, True] and sorted(runtime.agents) == [0, 2]
+    assert int((runtime.world.agent_cell[0] >= 0).sum()) == 2
     alone, second = make_learner(spec, 2, seeds, 2), make_learner(spec, 2, seeds, 1)
     observations = np.array([5, 9])
     ours = [runtime.learner(2).act(observations, t).tolist() for t in range(40)]

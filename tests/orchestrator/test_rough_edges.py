@@ -20,7 +20,7 @@ from orchestrator.cli import build_parser
 from orchestrator.commands.services import wants_colour
 from orchestrator.progress import Progress
 from protocol import provenance
-from protocol.arguments import int_in
+from protocol.arguments import int_in, json_object
 from protocol.seeds import world_seed
 from protocol.session import free_loopback_endpoint
 from tests.helpers import workers_ends
@@ -188,6 +188,15 @@ def test_progress_of_a_resumed_run_times_only_the_work_of_this_process():
     progress.start = progress.last = time.monotonic() - 10.0
     progress.update(700)
     assert log.getvalue().startswith("run x: 700/1000 (70%), 30 s left")
+
+
+def test_a_json_option_takes_an_object_and_nothing_else():
+    """`--rules`, `--learner-config`: a JSON object; an array, a number, a string or null is
+    refused by what it is, not taken for an object."""
+    assert json_object('{"alpha": 0.3}') == {"alpha": 0.3} and json_object("{}") == {}
+    for bad in ("[1, 2]", "3", '"alpha"', "null", "{"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            json_object(bad)
 
 
 def test_ranges_of_options_include_both_ends():

@@ -71,6 +71,12 @@ def test_replay_of_a_run_an_agent_joined_by_hand_ends_with_its_parameters(tmp_pa
     assert "are not there to compare" in alone_replay.stdout
     assert np.array_equal(params.load(tmp_path / "again.npz").theta, run.theta)
 
+    # An --out that cannot be written is refused before the replay, by its option's name.
+    unwritable = igrl("replay", str(run_dir), "--out", str(tmp_path))
+    assert unwritable.returncode == 2 and unwritable.stdout == ""
+    assert unwritable.stderr.strip() == (f"igrl replay: error: --out {tmp_path}: is a directory; "
+                                         "give a file name inside it")
+
     # A journal whose hand attach comes at a tick the run never reaches does not fit the run.
     journal = run_dir / "journal.jsonl"
     entries = [json.loads(line) for line in journal.read_text().splitlines()]

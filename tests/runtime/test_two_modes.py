@@ -182,6 +182,17 @@ def test_a_child_that_ignores_sigterm_is_killed_once_the_grace_is_over(tmp_path)
             kill(child)
 
 
+def test_a_child_started_again_under_its_name_adds_to_its_log(tmp_path):
+    """Processes.start: a restarted world (or worker) writes after what its earlier life wrote,
+    so that the log of a run that restarted holds every life of the process."""
+    (tmp_path / "speaker.py").write_text("import sys\nprint('life', sys.argv[1], flush=True)\n")
+    processes = Processes(tmp_path / "logs")
+    for life in ("one", "two"):
+        child = processes.start("speaker", "speaker", [life], {"PYTHONPATH": str(tmp_path)})
+        assert child.process.wait(30) == 0
+    assert child.log.read_text().splitlines() == ["life one", "life two"]
+
+
 def test_kill_9_of_a_worker_mid_run_is_noticed_at_once(tmp_path):
     """The runtime watches its processes: the next request after a kill raises ProcessDied
     naming the worker (within a second, not at the end of a long try), and the killed
