@@ -281,3 +281,18 @@ def test_a_learner_reports_the_options_it_was_built_with():
     assert olpomdp.config() == {"alpha": 0.3, "beta": 0.8}
     q = make_learner(LearnerSpec("qlearning", {"alpha": 0.5, "gamma": 0.7, "temperature": 0.4}), 1, [0], [0])
     assert q.config() == {"alpha": 0.5, "gamma": 0.7, "temperature": 0.4}
+
+
+def test_qlearning_takes_gamma_below_1_only_and_bootstraps_from_each_worlds_own_table():
+    seeds = np.array([1, 2], dtype=np.uint64)
+    with pytest.raises(ValueError, match=r"gamma must lie in \[0, 1\), got 1.0"):
+        make_learner(LearnerSpec("qlearning", {"gamma": 1.0}), 1, seeds[:1], 0)
+    assert make_learner(LearnerSpec("qlearning", {"gamma": 0.0}), 1, seeds[:1], 0).config()["gamma"] == 0.0
+    q = np.zeros((2, 256, 4))
+    q[1, 9] = [4.0, 0.0, 0.0, 0.0]  # world 1 alone values state 9
+    learner = make_learner(LearnerSpec("qlearning", {"alpha": 0.5, "gamma": 0.5}), 2, seeds, 0, q)
+    actions = learner.act(np.array([5, 5]), 0)
+    learner.observe(np.zeros(2))
+    learner.act(np.array([9, 9]), 1)  # the update: alpha * (r + gamma * max Q_b(9) - Q_b(5, a))
+    after = learner.get_params()
+    assert after[0, 5, actions[0]] == 0.0 and after[1, 5, actions[1]] == 0.5 * 0.5 * 4.0

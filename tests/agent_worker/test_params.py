@@ -165,3 +165,12 @@ def test_an_output_file_that_exists_and_is_not_writable_is_refused_before_any_wo
         else:
             target.chmod(0o644)
     assert check_output(str(target), "--out") == target  # writable again: taken
+
+
+def test_a_worker_connects_to_the_default_world_endpoint_unless_told_otherwise():
+    """`igrl worker` connects to the world's default endpoint, tcp/127.0.0.1:7447 (docs/protocol.md,
+    section 1), and listens on a free loopback port; --connect replaces the default."""
+    config = command.rejoin_config(["--colour", "yellow"])
+    assert config.connect == ("tcp/127.0.0.1:7447",) and config.listen == ("tcp/127.0.0.1:0",)
+    assert command.rejoin_config(["--colour", "blue", "--connect", "tcp/127.0.0.1:9000"]).connect == \
+        ("tcp/127.0.0.1:9000",)
