@@ -39,6 +39,18 @@ LINK, REJECTED, CLOSED = "link", "rejected", "closed"
 sent, (its key, ProtocolError); a bound link the other end closed, its key."""
 
 
+def _at_once(inbox) -> tuple[bool, object]:
+    """What an inbox's `next` returns without waiting: (True, None) after an interrupt, (True,
+    the first queued item), or (False, None)."""
+    if inbox._interrupted:
+        inbox._interrupted = False
+        return True, None
+    try:
+        return True, inbox._queue.get_nowait()
+    except queue.Empty:
+        return False, None
+
+
 class Inbox:
     def __init__(self, session, hot_key: str, wake_key: str, period: float) -> None:
         self.period = period
@@ -63,13 +75,9 @@ class Inbox:
         """The next item, queued ones first; None once `due` (monotonic time) has passed, or
         after `interrupt`."""
         while True:
-            if self._interrupted:
-                self._interrupted = False
-                return None
-            try:
-                return self._queue.get_nowait()
-            except queue.Empty:
-                pass
+            ready, item = _at_once(self)
+            if ready:
+                return item
             if due is not None and time.monotonic() >= due:
                 return None
             self._blocked_since = time.monotonic()
@@ -163,13 +171,9 @@ class LinkInbox:
 
     def next(self, due: float | None) -> tuple[str, object] | None:
         while True:
-            if self._interrupted:
-                self._interrupted = False
-                return None
-            try:
-                return self._queue.get_nowait()
-            except queue.Empty:
-                pass
+            ready, item = _at_once(self)
+            if ready:
+                return item
             timeout = None if due is None else due - time.monotonic()
             if timeout is not None and timeout <= 0:
                 return None
