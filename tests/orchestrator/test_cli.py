@@ -195,10 +195,14 @@ def test_a_second_signal_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
 
 def test_ctrl_c_of_a_command_without_a_run_exits_130_with_one_line(tmp_path):
     """docs/cli.md, exit statuses: 130 when interrupted, for every command (here a long
-    `igrl evaluate`, which has no checkpoint to write)."""
+    `igrl evaluate`, which has no checkpoint to write).  Started as from a terminal: a shell's
+    background job inherits SIGINT ignored, and Python keeps it so."""
     command = ["evaluate", "--random", "--size", "8", "--agents", "2", "--cubes", "2", "--series", "1000",
                "--ticks", "100000"]
-    proc = subprocess.Popen([str(IGRL), *command], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    as_from_a_terminal = "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); " \
+                         "os.execv(sys.argv[1], sys.argv[1:])"
+    proc = subprocess.Popen([sys.executable, "-c", as_from_a_terminal, str(IGRL), *command], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     time.sleep(3.0)  # well into the measure
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(signal.SIGINT)
