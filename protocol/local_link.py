@@ -61,8 +61,9 @@ class Link:
         self.mute = False
         """A send failed: it sends nothing more (and is read until the other end closes)."""
         self.greeted = False
-        self.junk: ProtocolError | None = None
         """An accepted link's first frame (its `link` message) was handed over."""
+        self.junk: ProtocolError | None = None
+        """Why what it received ended (a frame over the limit); None while all is well."""
         self._buffer = bytearray()
         self.on_close = None
 
@@ -73,7 +74,7 @@ class Link:
         if self.closed or self.mute:
             return
         try:
-            self.sock.sendall(HEADER.pack(len(payload)) + payload)
+            self.sock.sendall(frame(payload))
         except OSError:  # the other end closed, or is stuck past the timeout: a frame may be cut
             self.mute = True  # what it sent before still arrives, its stop included: keep reading
 

@@ -263,9 +263,7 @@ class WorldService:
                 self._give_up_slot(colour)
             elif (agent := self.admission.next_expired(self.engine.n_agents, time.monotonic())) is not None:
                 self._give_up_slot(agent.colour)
-                self.admission.forget(agent)
-                if agent.link is not None:
-                    agent.link.undeclare()
+                self._forget(agent)
                 log.warning("agent %d never got ready; its id is given up", agent.id)
                 self._event("expired", agent, "its worker never got ready")
             else:
@@ -284,10 +282,15 @@ class WorldService:
             return
         self._drop(agent, kind, reason)
 
-    def _drop(self, agent: Agent, kind: str, reason: str) -> None:
+    def _forget(self, agent: Agent) -> None:
+        """The agent is no longer the world's; a link it opened before it was attached closes
+        with it (once attached, its link is its publisher, closed with that)."""
         self.admission.forget(agent)
         if agent.link is not None and not agent.attached:
             agent.link.undeclare()
+
+    def _drop(self, agent: Agent, kind: str, reason: str) -> None:
+        self._forget(agent)
         if agent.attached:
             self.core.remove_agent(agent.id)
             if kind != "left" and agent.publisher is not None:
