@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol import local_link
+from protocol import link_frames, local_link
 from protocol import messages as m
 from protocol import secret as run_secret
-from protocol.inbox import CLOSED, HOT, REJECTED, Inbox, LinkInbox
+from protocol.inbox import CLOSED, HOT, LINKED, REJECTED, Inbox, LinkInbox
 from protocol.keys import Keys
 from protocol.provenance import provenance
 from protocol.session import ANY_LOOPBACK_PORT, DEFAULT_ENDPOINT, RELIABLE, ask, open_session
@@ -189,9 +189,9 @@ class Worker:
             item = self.inbox.next(None)
             if item is None:  # interrupted: look at `stop`
                 continue
-            if item[0] == HOT:
+            if item[0] in (HOT, LINKED):
                 with self.lock:
-                    self._tick(item[1][1])
+                    self._tick(item[1][1], item[0] == LINKED)
             elif item[0] == REJECTED:
                 self._rejected(item[1][1])
             elif item[0] == CLOSED:
@@ -203,9 +203,9 @@ class Worker:
         """The world's token vanished: a `stop` it sent just before may still be on its way."""
         due = time.monotonic() + 0.5
         while not self.reason and (item := self.inbox.next(due)) is not None:
-            if item[0] == HOT:
+            if item[0] in (HOT, LINKED):
                 with self.lock:
-                    self._tick(item[1][1])
+                    self._tick(item[1][1], item[0] == LINKED)
         if not self.reason:
             self.world_gone = True
             self.reason = "the world service is gone"
@@ -221,36 +221,48 @@ class Worker:
                 return
         self.reason = "the world closed its local link"
 
-    def _tick(self, payload: bytes) -> None:
+    def _tick(self, payload: bytes, linked: bool = False) -> None:
+        """A message on its tick key: a bare ticks frame if it came on its link, else a message
+        of its world's, signed."""
         try:
-            number = m.check_signed(payload, self.welcome.tick_key, self._signed)  # from its world, new, or refused
-            message = m.decode(payload, *self._ticks)
-            self._signed = number
-            if type(message) is m.Ticks:
-                raw, reward = message.arrays(self.batch)
-            elif type(message) is m.Tick:
-                raw, reward = self._raw, self._reward
-                reward[0] = message.reward
-                if message.obs is None:
-                    raw = None
-                else:
-                    raw[0] = message.obs
+            if linked and link_frames.is_bare(payload):
+                tick, raw, reward, new_try = link_frames.read_ticks(payload, self.batch)
+            else:
+                number = m.check_signed(payload, self.welcome.tick_key, self._signed)  # from its world, new, or refused
+                message = m.decode(payload, *self._ticks)
+                self._signed = number
+                if type(message) is m.Stop:
+                    self.reason = f"stopped by the world: {message.reason}"
+                    return
+                tick, raw, reward, new_try = self._arrays(message)
         except m.ProtocolError as error:
             self._rejected(error)
-            return
-        if type(message) is m.Stop:
-            self.reason = f"stopped by the world: {message.reason}"
             return
         if raw is None:
             self.step.finish(reward)
             actions = None
         else:
-            actions = self.step(raw, reward, message.new_try, message.tick)
+            actions = self.step(raw, reward, new_try, tick)
             self.ticks += 1
-        self.last_tick = message.tick
-        self._actions.put(m.encode(m.answer_for(self.agent, message.tick, self.welcome.token, actions, self.batch)))
+        self.last_tick = tick
+        if self.linked:
+            self._actions.put(link_frames.actions_frame(tick, actions))
+        else:
+            self._actions.put(m.encode(m.answer_for(self.agent, tick, self.welcome.token, actions, self.batch)))
         if self.checkpoint and self.ticks - self._checkpointed_at >= self.config.checkpoint_every:
             self.save()
+
+    def _arrays(self, message: m.Tick | m.Ticks) -> tuple[int, np.ndarray | None, np.ndarray, bool]:
+        """(tick, raw perceptions or None, rewards, new_try) of a `tick` or `ticks`."""
+        if type(message) is m.Ticks:
+            raw, reward = message.arrays(self.batch)
+            return message.tick, raw, reward, message.new_try
+        reward = self._reward
+        reward[0] = message.reward
+        if message.obs is None:
+            return message.tick, None, reward, message.new_try
+        self._raw[0] = message.obs
+        return message.tick, self._raw, reward, message.new_try
 
     def _rejected(self, error: m.ProtocolError) -> None:
         self.rejections[error.kind] += 1

@@ -17,14 +17,16 @@ wake-ups and never items, from whoever they come.
     inbox.close()
 
 `LinkInbox` is the same with local links (`protocol.local_link`) beside zenoh: hot messages
-arrive on Unix sockets as well, and the main thread waits on them with `select`.
+arrive on Unix sockets as well (as LINKED items: only there may they be bare frames), and the
+main thread waits on them with `select`.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import queue
-import selectors
+import select
 import socket
 import threading
 import time
@@ -34,8 +36,9 @@ from .local_link import Link
 from .messages import ProtocolError
 
 HOT = "hot"
-LINK, REJECTED, CLOSED = "link", "rejected", "closed"
-"""Items of a LinkInbox: a new link's first frame, (Link, bytes); a link closed for what it
+LINKED, LINK, REJECTED, CLOSED = "linked", "link", "rejected", "closed"
+"""Items of a LinkInbox: a frame of a bound link, (its key, bytes), which may be bare
+(protocol.link_frames); a new link's first frame, (Link, bytes); a link closed for what it
 sent, (its key, ProtocolError); a bound link the other end closed, its key."""
 
 
@@ -116,9 +119,9 @@ class LinkInbox:
     pipe; zenoh's samples, hot or not, are queued by callbacks, which write to the pipe to
     wake it.  Interface of `Inbox`, and:
 
-        link = inbox.add(sock, key)     # a connected link; its frames are hot items of `key`
+        link = inbox.add(sock, key)     # a connected link; its frames are LINKED items of `key`
         (LINK, (link, frame))           # a link accepted on the listener: its first frame;
-        link.key = key                  #   bound, its later frames are hot items of `key`;
+        link.key = key                  #   bound, its later frames are (LINKED, (key, frame));
         link.undeclare()                #   or closed
     """
 
@@ -127,13 +130,14 @@ class LinkInbox:
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._send_timeout = send_timeout
         self._listener = listener
-        self._selector = selectors.DefaultSelector()
+        self._poll = select.poll()
+        self._sources: dict[int, object] = {}  # what a polled descriptor is: None (the pipe), the listener, a Link
         self._wake_read, self._wake_write = os.pipe()
         os.set_blocking(self._wake_read, False)
         os.set_blocking(self._wake_write, False)
-        self._selector.register(self._wake_read, selectors.EVENT_READ, None)
+        self._watch(self._wake_read, None)
         if listener is not None:
-            self._selector.register(listener, selectors.EVENT_READ, listener)
+            self._watch(listener.fileno(), listener)
         self._interrupted = False
         self._hot = session.declare_subscriber(hot_key, self._zenoh_hot)
 
@@ -160,14 +164,18 @@ class LinkInbox:
     def add(self, sock: socket.socket, key: str | None) -> Link:
         link = Link(sock, key, self._send_timeout)
         link.on_close = self._forget
-        self._selector.register(link, selectors.EVENT_READ, link)
+        self._watch(link.fileno(), link)
         return link
 
+    def _watch(self, fd: int, source) -> None:
+        self._poll.register(fd, select.POLLIN)
+        self._sources[fd] = source
+
     def _forget(self, link: Link) -> None:
-        try:
-            self._selector.unregister(link)
-        except (KeyError, ValueError):
-            pass
+        fd = link.fileno()
+        if self._sources.get(fd) is link:
+            del self._sources[fd]
+            self._poll.unregister(fd)
 
     def next(self, due: float | None) -> tuple[str, object] | None:
         while True:
@@ -177,8 +185,9 @@ class LinkInbox:
             timeout = None if due is None else due - time.monotonic()
             if timeout is not None and timeout <= 0:
                 return None
-            for selected, _ in self._selector.select(timeout):
-                self._read(selected.data)
+            for fd, _ in self._poll.poll(None if timeout is None else max(1, math.ceil(timeout * 1000))):
+                if fd in self._sources:  # else forgotten since
+                    self._read(self._sources[fd])
 
     def _read(self, source) -> None:
         if source is None:
@@ -205,7 +214,7 @@ class LinkInbox:
             return
         for payload in frames:
             if link.key is not None:
-                self._queue.put((HOT, (link.key, payload)))
+                self._queue.put((LINKED, (link.key, payload)))
             elif not link.greeted:  # an accepted link's first frame: for the service to bind (or close)
                 link.greeted = True
                 self._queue.put((LINK, (link, payload)))
@@ -222,9 +231,8 @@ class LinkInbox:
 
     def close(self) -> None:
         self._hot.undeclare()
-        for selected in list(self._selector.get_map().values()):
-            if isinstance(selected.data, Link):
-                selected.data.undeclare()
-        self._selector.close()
+        for source in list(self._sources.values()):
+            if isinstance(source, Link):
+                source.undeclare()
         os.close(self._wake_read)
         os.close(self._wake_write)

@@ -1,6 +1,6 @@
 """The local link: a world and a worker on one machine exchange the agent's hot messages (its
-ticks and stops, its actions and leave: the very bytes they would put on zenoh) over a Unix
-socket instead of zenoh.  A message over zenoh wakes about five threads across the two
+ticks and stops, its actions and leave; ticks and actions as bare frames, protocol.link_frames)
+over a Unix socket instead of zenoh.  A message over zenoh wakes about five threads across the two
 processes; one over the socket wakes the receiving main thread only (bench/bench_batched.py
 measures the difference).  Zenoh still carries everything else: the join, control, policies,
 liveliness, metrics and events.
@@ -56,7 +56,11 @@ class Link:
     def __init__(self, sock: socket.socket, key: str | None = None, send_timeout: float | None = None) -> None:
         self.sock, self.key = sock, key
         """`key`: the key expression its hot messages stand for (None: not yet bound)."""
-        sock.settimeout(send_timeout)
+        sock.settimeout(None)  # blocking, with the timeout the kernel's: no poll before each call
+        if send_timeout is not None:
+            seconds = int(send_timeout)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO,
+                            struct.pack("ll", seconds, int((send_timeout - seconds) * 1e6)))
         self.closed = False
         self.mute = False
         """A send failed: it sends nothing more (and is read until the other end closes)."""
@@ -64,7 +68,9 @@ class Link:
         """An accepted link's first frame (its `link` message) was handed over."""
         self.junk: ProtocolError | None = None
         """Why what it received ended (a frame over the limit); None while all is well."""
-        self._buffer = bytearray()
+        self._buffer = bytearray(2 * (HEADER.size + MAX_MESSAGE_BYTES))  # room for a whole frame after a part
+        self._view = memoryview(self._buffer)
+        self._kept = 0  # bytes of a frame not whole yet, at the buffer's start
         self.on_close = None
 
     def fileno(self) -> int:
@@ -84,23 +90,26 @@ class Link:
         if self.junk is not None:
             return None
         try:
-            data = self.sock.recv(1 << 16)
+            size = self.sock.recv_into(self._view[self._kept:])
         except OSError:
-            data = b""
-        if not data:
+            size = 0
+        if not size:
             return None
-        self._buffer += data
+        buffer, end, start = self._buffer, self._kept + size, 0
         frames = []
-        while len(self._buffer) >= HEADER.size:
-            (size,) = HEADER.unpack_from(self._buffer)
+        while end - start >= HEADER.size:
+            (size,) = HEADER.unpack_from(buffer, start)
             if size > MAX_MESSAGE_BYTES:
                 self.junk = ProtocolError("oversized", f"a frame of {size} bytes on the local link, more than "
                                                        f"{MAX_MESSAGE_BYTES}")
                 break
-            if len(self._buffer) < HEADER.size + size:
+            if end - start < HEADER.size + size:
                 break
-            frames.append(bytes(self._buffer[HEADER.size:HEADER.size + size]))
-            del self._buffer[:HEADER.size + size]
+            frames.append(bytes(self._view[start + HEADER.size:start + HEADER.size + size]))
+            start += HEADER.size + size
+        self._kept = end - start
+        if self._kept and start:
+            buffer[:self._kept] = buffer[start:end]
         return frames
 
     def undeclare(self) -> None:

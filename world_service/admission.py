@@ -8,6 +8,7 @@ from __future__ import annotations
 import secrets
 from dataclasses import dataclass
 
+from protocol import link_frames
 from protocol import messages as m
 from protocol.keys import Keys
 
@@ -30,10 +31,6 @@ class Agent:
     signed: int = 0
     """Ticks and stops sent to it so far: the last one's number."""
 
-    def sign(self, message) -> bytes:
-        """The next message to this agent, numbered and signed."""
-        self.signed += 1
-        return m.encode_signed(message, self.tick_key, self.signed)
     attached: bool = False
     ready: bool = False
     misses: int = 0
@@ -42,6 +39,18 @@ class Agent:
     publisher: object = None
     link: object = None
     """Its worker's local link (protocol.local_link.Link), if it has one: its publisher once attached."""
+
+    def sign(self, message) -> bytes:
+        """The next message to this agent, numbered and signed."""
+        self.signed += 1
+        return m.encode_signed(message, self.tick_key, self.signed)
+
+    def send_tick(self, tick: int, obs, reward, new_try: bool) -> None:
+        """Its tick (`obs` None: reward-only) as a bare frame on its local link, or signed."""
+        if self.publisher is self.link:
+            self.publisher.put(link_frames.ticks_frame(tick, obs, reward, new_try))
+        else:
+            self.publisher.put(self.sign(m.tick_for(tick, obs, reward, new_try)))
 
 
 class Admission:

@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from protocol import local_link
+from protocol import link_frames, local_link
 from protocol import messages as m
-from protocol.inbox import HOT, LINK, REJECTED, Inbox, LinkInbox
+from protocol.inbox import HOT, LINK, LINKED, REJECTED, Inbox, LinkInbox
 from protocol.keys import Keys
 from protocol.seeds import world_seeds
 from protocol.session import RELIABLE, open_session
@@ -179,6 +179,8 @@ class WorldService:
             self._alive(payload)
         elif kind == HOT:
             self._agent_message(payload, None, None)
+        elif kind == LINKED:
+            self._linked_message(payload, None, None)
         elif kind == LINK:
             self._link(*payload)
         elif kind == REJECTED:
@@ -328,25 +330,51 @@ class WorldService:
         key, payload = hot
         try:
             message = m.decode(payload, *self._answers)
-            agent = self.agents.get(message.agent)
-            if self.admission.sender_of(key) != message.agent \
-                    or agent is None or not agent.attached:
-                raise m.ProtocolError("agent", f"agent {message.agent} on key {key} is not attached there")
+            agent = self._sender(key, message.agent)
             if not secrets.compare_digest(message.token, agent.token):
                 raise m.ProtocolError("token", f"wrong token for agent {message.agent}")
             if isinstance(message, m.Leave):
                 self.remove(agent, "left", "it asked to leave")
                 return
-            expected = None if answers is None else answers.get(message.agent)
-            if message.tick != tick or not isinstance(expected, str):  # WAIT or ACK; else answered already
-                raise m.ProtocolError("stale", f"action of agent {message.agent} for tick {message.tick}, "
-                                      "not awaited now")
-            actions = m.actions_of(message, self.batch)
-            if (actions is None) != (expected == ACK):
-                raise m.ProtocolError("field", "an action answers a perception; None answers a reward only")
-            answers[message.agent] = actions
+            expected = self._awaited(agent.id, message.tick, tick, answers)
+            self._take(agent.id, m.actions_of(message, self.batch), expected, answers)
         except m.ProtocolError as error:
             self._reject(error, key)
+
+    def _linked_message(self, hot: tuple[str, bytes], tick: int | None, answers: dict | None) -> None:
+        """A frame of an agent's local link: bare actions (its link shows whose), or a message
+        as over zenoh."""
+        key, payload = hot
+        if not link_frames.is_bare(payload):
+            self._agent_message(hot, tick, answers)
+            return
+        try:
+            agent = self._sender(key, self.admission.sender_of(key))
+            frame_tick, actions = link_frames.read_actions(payload, self.batch)
+            self._take(agent.id, actions, self._awaited(agent.id, frame_tick, tick, answers), answers)
+        except m.ProtocolError as error:
+            self._reject(error, key)
+
+    def _sender(self, key: str, agent_id: int | None) -> Agent:
+        """The attached agent `agent_id`, whose messages come on `key`, or ProtocolError."""
+        agent = self.agents.get(agent_id)
+        if self.admission.sender_of(key) != agent_id or agent is None or not agent.attached:
+            raise m.ProtocolError("agent", f"agent {agent_id} on key {key} is not attached there")
+        return agent
+
+    @staticmethod
+    def _awaited(agent_id: int, message_tick: int, tick: int | None, answers: dict | None) -> str:
+        """WAIT or ACK: what `answers` awaits of the agent for tick `tick`, or ProtocolError (stale)."""
+        expected = None if answers is None else answers.get(agent_id)
+        if message_tick != tick or not isinstance(expected, str):  # WAIT or ACK; else answered already
+            raise m.ProtocolError("stale", f"action of agent {agent_id} for tick {message_tick}, not awaited now")
+        return expected
+
+    @staticmethod
+    def _take(agent_id: int, actions: np.ndarray | None, expected: str, answers: dict) -> None:
+        if (actions is None) != (expected == ACK):
+            raise m.ProtocolError("field", "an action answers a perception; None answers a reward only")
+        answers[agent_id] = actions
 
     def _reject(self, error: m.ProtocolError, where: str) -> None:
         self.rejections[error.kind] += 1
@@ -360,7 +388,9 @@ class WorldService:
             item = self.inbox.next(due)
             if item is None:
                 break
-            if item[0] == HOT:
+            if item[0] == LINKED:
+                self._linked_message(item[1], tick, answers)
+            elif item[0] == HOT:
                 self._agent_message(item[1], tick, answers)
             else:
                 self._handle(item)
@@ -407,7 +437,7 @@ class WorldService:
         answers = {}
         for agent in agents:
             a = agent.id
-            agent.publisher.put(agent.sign(m.tick_for(tick, raw[:, a], core.owed(a), core.starts(a))))
+            agent.send_tick(tick, raw[:, a], core.owed(a), core.starts(a))
             answers[a] = WAIT
         self._collect(tick, answers)
         actions = core.no_actions()
@@ -440,7 +470,7 @@ class WorldService:
         """Send every attached agent the reward of its last action, and wait for the acks."""
         answers = {}
         for agent in self.attached():
-            agent.publisher.put(agent.sign(m.tick_for(self.engine.tick, None, self.core.owed(agent.id), False)))
+            agent.send_tick(self.engine.tick, None, self.core.owed(agent.id), False)
             answers[agent.id] = ACK
         self._playing = True
         try:

@@ -10,7 +10,7 @@ import threading
 import time
 
 from protocol import local_link
-from protocol.inbox import CLOSED, HOT, LINK, REJECTED, LinkInbox
+from protocol.inbox import CLOSED, LINK, LINKED, REJECTED, LinkInbox
 from protocol.messages import MAX_MESSAGE_BYTES
 from protocol.session import ANY_LOOPBACK_PORT, open_session
 
@@ -65,6 +65,20 @@ def test_after_a_failed_send_a_link_is_mute_and_still_reads_what_was_sent_before
     assert all_received(link) == [b"tick", b"stop"]
 
 
+def test_a_send_to_an_end_that_reads_nothing_gives_up_after_the_send_timeout_and_mutes_the_link():
+    """A world's link to a worker stopped past its deadlines (SIGSTOP): once the socket's buffer
+    is full, a send waits at most the timeout (the kernel's, SO_SNDTIMEO), then the link is mute."""
+    ours, theirs = socket.socketpair()
+    link = local_link.Link(ours, send_timeout=0.2)
+    started = time.monotonic()
+    while not link.mute and time.monotonic() - started < 30:
+        link.put(bytes(60_000))
+    assert link.mute and time.monotonic() - started < 10
+    assert not link.closed
+    theirs.close()
+    ours.close()
+
+
 def test_a_link_inbox_hands_over_a_new_links_first_frame_then_its_frames_in_order():
     with open_session([ANY_LOOPBACK_PORT], [], secret=None) as session:
         listener, path = local_link.listen()
@@ -86,7 +100,7 @@ def test_a_link_inbox_hands_over_a_new_links_first_frame_then_its_frames_in_orde
             ours = sock[0]
             ours.sendall(b"".join(local_link.frame(p) for p in (b"1", b"2", b"3")) + struct.pack("<I", 70_000))
             got = [inbox.next(soon()) for _ in range(4)]
-            assert got[:3] == [(HOT, ("link-test/agent/3", p)) for p in (b"1", b"2", b"3")]
+            assert got[:3] == [(LINKED, ("link-test/agent/3", p)) for p in (b"1", b"2", b"3")]
             assert got[3][0] == REJECTED and got[3][1][1].kind == "oversized" and link.closed
             assert ours.recv(1) == b""  # closed for its junk
             ours.close()

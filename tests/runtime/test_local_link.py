@@ -13,10 +13,11 @@ import struct
 import time
 from pathlib import Path
 
+import numpy as np
 import zenoh
 
 from agent_worker.worker import LINK_CLOSED_GRACE
-from protocol import local_link
+from protocol import link_frames, local_link
 from protocol import messages as m
 from protocol.keys import Keys
 from protocol.session import ask, open_session, token_present
@@ -66,9 +67,19 @@ def test_a_worker_on_the_worlds_machine_plays_over_the_link_in_a_directory_of_it
     assert watcher.control("status")["tick"] >= ticked + 100  # it plays on, over the link
     tap.undeclare()
     assert [s for s in seen if len(s.payload)] == []
+    # bare frames are taken from the link alone: over zenoh, a bare tick is unsigned and a bare
+    # answer is not msgpack
+    tick = watcher.control("status")["tick"]
+    session.put(watcher.keys.tick(agent), link_frames.ticks_frame(tick, np.zeros(2), np.ones(2), False))
+    session.put(watcher.keys.action(agent), link_frames.actions_frame(tick, np.zeros(2)))
+    deadline = time.monotonic() + 20
+    while watcher.control("status")["rejections"] != {"garbage": 1} and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert watcher.control("status")["rejections"] == {"garbage": 1}
     worker.process.terminate()
     assert worker.process.wait(20) == 0
-    assert "over the local link, stopped by a signal" in (procs.log_dir / "y.log").read_text()
+    log = (procs.log_dir / "y.log").read_text()
+    assert "over the local link, stopped by a signal" in log and "refused on its tick key" in log and " mac" in log
 
 
 def test_without_the_link_a_worker_plays_over_zenoh(procs, session, endpoint):
@@ -115,6 +126,7 @@ def test_a_link_is_taken_only_with_a_waiting_agents_token_and_junk_on_it_is_coun
     try:
         assert m.decode(answer, m.Done).result == {"agent": welcome.agent}
         own.sendall(frame(m.encode(m.Actions(real, 0, welcome.token, bytes(2)))))
+        own.sendall(frame(link_frames.actions_frame(0, np.zeros(2))))  # bare, for itself: not attached
         deadline = time.monotonic() + 20
         while welcome.agent in [a["agent"] for a in watcher.control("status")["agents"]] \
                 and time.monotonic() < deadline:
@@ -123,7 +135,7 @@ def test_a_link_is_taken_only_with_a_waiting_agents_token_and_junk_on_it_is_coun
     finally:
         own.close()
     status = watcher.control("status")
-    assert status["rejections"] == {"token": 1, "agent": 4, "garbage": 1, "oversized": 1}
+    assert status["rejections"] == {"token": 1, "agent": 5, "garbage": 1, "oversized": 1}
     assert [(a["agent"], a["attached"], a["linked"]) for a in status["agents"]] == [(real, True, True)]
     ticked = status["tick"]
     time.sleep(0.5)
