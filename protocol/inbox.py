@@ -48,10 +48,9 @@ def _at_once(inbox) -> tuple[bool, object]:
     if inbox._interrupted:
         inbox._interrupted = False
         return True, None
-    try:
+    if inbox._queue.qsize():  # one reader (the main thread): what it counts stays there
         return True, inbox._queue.get_nowait()
-    except queue.Empty:
-        return False, None
+    return False, None
 
 
 class Inbox:
@@ -219,8 +218,8 @@ class LinkInbox:
                 link.greeted = True
                 self._queue.put((LINK, (link, payload)))
             else:  # sent before the world's answer to the first: it speaks for no agent
-                self._queue.put((REJECTED, (None, ProtocolError("agent", "a frame on a local link before its "
-                                                                         "`link` was answered"))))
+                early = ProtocolError("agent", "a frame on a local link before its `link` was answered")
+                self._queue.put((REJECTED, (None, early)))
         if link.junk is not None:
             self._queue.put((REJECTED, (link.key, link.junk)))
             link.undeclare()
