@@ -48,7 +48,7 @@ PENDING = RT + "test_batched_services.py::test_a_join_never_made_ready_gives_its
 FIRST_ROUND: tuple[Mutant, ...] = (
     # ------------------------------------------------------------ world_service/service.py
     Mutant("service-any-key", "world_service/service.py",
-           "if self.admission.sender_of(key) != message.agent \\\n                    or agent is None",
+           "if self.admission.sender_of(key) != agent_id or agent is None",
            "if agent is None", SKIPPED, (REJECTIONS,)),
     Mutant("service-token-unchecked", "world_service/service.py",
            "if not secrets.compare_digest(message.token, agent.token):", "if not message.token:", SKIPPED,
