@@ -88,7 +88,7 @@ FIRST_ROUND: tuple[Mutant, ...] = (
            'if kind != "left" and agent.publisher is not None:', 'if kind == "left" and agent.publisher is not None:',
            SWAPPED, (WORLD_RULES,)),
     Mutant("service-flush-tick-before", "world_service/service.py",
-           "m.tick_for(self.engine.tick, None,", "m.tick_for(self.engine.tick - 1, None,", OFF_BY_ONE,
+           "agent.send_tick(self.engine.tick, None,", "agent.send_tick(self.engine.tick - 1, None,", OFF_BY_ONE,
            (WORLD_RULES,)),
     Mutant("service-flush-counts-everyone", "world_service/service.py",
            "return sum(1 for v in answers.values() if v is None)", "return len(answers)", SKIPPED, (WORLD_RULES,)),
