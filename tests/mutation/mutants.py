@@ -3,7 +3,7 @@ index by position instead of by id, a swapped pair, a wrong constant, a rejectio
 another kind, an early return), each with the tests that should catch it.  `tests.mutation.run`
 puts each one in a copy of the tree in turn and runs its tests there (docs/testing.md).
 
-Eight rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
+Nine rounds.  FIRST_ROUND was written first, and tests were written afterwards for its survivors:
 it no longer measures the suite honestly.  SECOND_ROUND was written later from the product code
 alone, repeating none of the first round's edits; each of its mutants runs the whole test files
 of its module's area (one constant per module below), not tests picked to catch it.  THIRD_ROUND
@@ -11,8 +11,9 @@ was written the same way, repeating no edit of the first two, FOURTH_ROUND the s
 (from the product code and docs/, no test read), repeating no edit of the first three,
 FIFTH_ROUND the same way again, repeating no edit of the first four, aimed at the modules and
 functions they left untouched, SIXTH_ROUND the same way again, repeating no edit of the first
-five, SEVENTH_ROUND the same way once more, repeating no edit of the first six, and EIGHTH_ROUND
-the same way again, repeating no edit of the first seven."""
+five, SEVENTH_ROUND the same way once more, repeating no edit of the first six, EIGHTH_ROUND
+the same way again, repeating no edit of the first seven, and NINTH_ROUND the same way again,
+repeating no edit of the first eight."""
 
 from __future__ import annotations
 
@@ -1492,8 +1493,171 @@ EIGHTH_ROUND: tuple[Mutant, ...] = (
            "tuple(args.connect or [DEFAULT_ENDPOINT])", "tuple(args.connect or [])", CONSTANT, WORKER_COMMAND),
 )
 
+# ---------------------------------------------------------------------------------------- the ninth round
+# Written later again from the product code and docs/ alone (no test file read), repeating no edit
+# of the first eight rounds, weighed toward the newest code: the local link's bare frames
+# (protocol/link_frames.py), the world's bare path (`_linked_message`, `Agent.send_tick`), the
+# worker's (`_tick`, `_arrays`), the link's reading of frames and its send timeout, LinkInbox's
+# poll; and elsewhere toward what the rounds before visited least: the messages' field checks,
+# keys, seeds, buffers, the backend, the engine's cells and snapshots, maps, pictures, PettingZoo,
+# perception, the rules' actions, params files, Q-learning, the journal, the runtime factory,
+# stats, evaluation, tracking, the command line's exit on a closed pipe, progress, launch, checks,
+# the shared options, evaluate, step, replay's default --out, api, configs, figures and sweeps.
+# Each mutant runs the area constant of its module, as the rounds before; protocol/link_frames.py,
+# which no round covered, runs PROTOCOL and its own test file (LINK_FRAMES).
+
+LINK_FRAMES = PROTOCOL + ("tests/protocol/test_link_frames.py",)
+"""protocol/link_frames.py: the protocol's tests and the bare frames' own."""
+
+NINTH_ROUND: tuple[Mutant, ...] = (
+    # ------------------------------------------------------------ protocol/link_frames.py (the bare frames)
+    Mutant("frames9-negative-tick-taken", "protocol/link_frames.py",
+           "or new_try > 1 or has_obs > 1 or tick < 0:", "or new_try > 1 or has_obs > 1:", SKIPPED, LINK_FRAMES),
+    Mutant("frames9-new-try-and-has-obs-flags-swapped", "protocol/link_frames.py",
+           "_TICKS_HEADER.pack(TICKS, new_try, obs is not None, tick)",
+           "_TICKS_HEADER.pack(TICKS, obs is not None, new_try, tick)", SWAPPED, LINK_FRAMES),
+    Mutant("frames9-action-4-taken", "protocol/link_frames.py",
+           "if actions.max() > 3:", "if actions.max() > 4:", OFF_BY_ONE, LINK_FRAMES),
+    # ------------------------------------------------------------ protocol/local_link.py, inbox.py (LinkInbox)
+    Mutant("link9-send-timeout-set-as-a-receive-timeout", "protocol/local_link.py",
+           "socket.SOL_SOCKET, socket.SO_SNDTIMEO,", "socket.SOL_SOCKET, socket.SO_RCVTIMEO,", CONSTANT, PROTOCOL),
+    Mutant("link9-one-frame-handed-over-per-read", "protocol/local_link.py",
+           "            start += HEADER.size + size\n",
+           "            start += HEADER.size + size\n            break\n", EARLY_RETURN, PROTOCOL),
+    Mutant("inbox9-link-inbox-never-reaches-its-due-time", "protocol/inbox.py",
+           "            if timeout is not None and timeout <= 0:\n                return None\n", "", SKIPPED,
+           PROTOCOL),
+    Mutant("inbox9-link-closed-by-the-other-end-not-reported", "protocol/inbox.py",
+           "            if link.key is not None:\n                self._queue.put((CLOSED, link.key))\n", "",
+           SKIPPED, PROTOCOL),
+    Mutant("inbox9-frame-before-the-answer-counted-as-field", "protocol/inbox.py",
+           'early = ProtocolError("agent", "a frame on a local link', 'early = ProtocolError("field", "a frame on '
+           'a local link', OTHER_KIND, PROTOCOL),
+    # ------------------------------------------------------------ world_service: service.py, admission.py (bare path)
+    Mutant("service9-bare-action-of-another-tick-taken", "world_service/service.py",
+           "self._awaited(agent.id, frame_tick, tick, answers)", "self._awaited(agent.id, tick, tick, answers)",
+           SKIPPED, WORLD_SERVICE),
+    Mutant("service9-bare-actions-read-as-of-one-world", "world_service/service.py",
+           "link_frames.read_actions(payload, self.batch)", "link_frames.read_actions(payload, 1)", CONSTANT,
+           WORLD_SERVICE),
+    Mutant("admission9-linked-agent-never-told-a-try-begins", "world_service/admission.py",
+           "link_frames.ticks_frame(tick, obs, reward, new_try)", "link_frames.ticks_frame(tick, obs, reward, False)",
+           CONSTANT, WORLD_SERVICE),
+    # ------------------------------------------------------------ agent_worker/worker.py (bare path, _arrays)
+    Mutant("worker9-bare-frame-over-zenoh-taken", "agent_worker/worker.py",
+           "if linked and link_frames.is_bare(payload):", "if link_frames.is_bare(payload):", SKIPPED, WORKER),
+    Mutant("worker9-batched-ticks-never-begin-a-try", "agent_worker/worker.py",
+           "return message.tick, raw, reward, message.new_try", "return message.tick, raw, reward, False", CONSTANT,
+           WORKER),
+    # ------------------------------------------------------------ protocol: messages (field checks), keys, seeds ...
+    Mutant("messages9-join-of-colour-2-taken", "protocol/messages.py",
+           'return cls(int_field(d, "colour", 0, 1), str_field(d, "learner")',
+           'return cls(int_field(d, "colour", 0, 2), str_field(d, "learner")', OFF_BY_ONE, PROTOCOL),
+    Mutant("messages9-list-shorter-than-its-shortest-taken", "protocol/messages.py",
+           "not shortest <= len(value) <= longest", "not len(value) <= longest", SKIPPED, PROTOCOL),
+    Mutant("messages9-ticks-with-too-few-observations-taken", "protocol/messages.py",
+           "if len(self.reward) != 8 * batch or (self.obs is not None and len(self.obs) != 2 * batch):",
+           "if len(self.reward) != 8 * batch:", SKIPPED, PROTOCOL),
+    Mutant("keys9-agent-chunk-not-a-number-parsed", "protocol/keys.py",
+           "return int(chunk) if chunk.isdigit() and len(chunk) <= 9 else None",
+           "return int(chunk) if len(chunk) <= 9 else None", SKIPPED, PROTOCOL),
+    Mutant("seeds9-derived-seed-unchecked", "protocol/seeds.py",
+           "key(np.uint64(check_seed(run_seed)), Stream.DERIVED", "key(np.uint64(run_seed), Stream.DERIVED", SKIPPED,
+           SEEDS),
+    Mutant("buffers9-strided-array-taken", "protocol/buffers.py",
+           '    if not array.flags.c_contiguous:\n        raise ValueError("ndarray is not C-contiguous")\n', "",
+           SKIPPED, LEARNERS),
+    Mutant("backend9-upper-case-false-forces-the-twins", "protocol/backend.py",
+           ".strip().lower() not in", ".strip() not in", SKIPPED, CLI),
+    # ------------------------------------------------------------ world_service: engine, maps, picture, pettingzoo ...
+    Mutant("engine9-cell-of-x-and-y-swapped", "world_service/engine.py",
+           "return (y + 1) * self.pw + (x + 1)", "return (x + 1) * self.pw + (y + 1)", SWAPPED, ENGINE),
+    Mutant("engine9-snapshot-lists-what-is-off-the-grid", "world_service/engine.py",
+           "                if c != NOT_ON_GRID\n", "", SKIPPED, ENGINE),
+    Mutant("maps9-unknown-character-taken-as-empty", "world_service/maps.py",
+           "            elif char != EMPTY_CHAR:\n"
+           '                raise MapError(f"{where}: unknown character {char!r}; expected one of . Y B y b")\n', "",
+           SKIPPED, MAPS),
+    Mutant("maps9-line-of-spaces-counted-as-a-row", "world_service/maps.py",
+           "        if line:\n            rows.append((number, line))",
+           "        if raw:\n            rows.append((number, line))", SKIPPED, MAPS),
+    Mutant("picture9-cubes-drawn-as-agents", "world_service/picture.py",
+           "codes[p.y, p.x] = CUBE + p.colour", "codes[p.y, p.x] = AGENT + p.colour", CONSTANT, PERCEPTION),
+    Mutant("pettingzoo9-parts-stacked-by-part-not-by-agent", "world_service/pettingzoo.py",
+           "np.stack(parts(raw), axis=1)", "np.stack(parts(raw), axis=0)", SWAPPED, PERCEPTION),
+    Mutant("pettingzoo9-end-of-an-episode-a-termination", "world_service/pettingzoo.py",
+           "        terminations = dict.fromkeys(self.agents, False)\n"
+           "        truncations = dict.fromkeys(self.agents, over)\n",
+           "        terminations = dict.fromkeys(self.agents, over)\n"
+           "        truncations = dict.fromkeys(self.agents, False)\n", SWAPPED, PERCEPTION),
+    Mutant("perception9-direction4-east-and-west-swapped", "world_service/perception.py",
+           "return 1 if dx > 0 else 3", "return 3 if dx > 0 else 1", SWAPPED, PERCEPTION),
+    Mutant("rules9-lower-case-action-refused", "world_service/rules.py",
+           "text = name.strip().upper()", "text = name.strip()", SKIPPED, ENGINE),
+    # ------------------------------------------------------------ agent_worker: params.py, qlearning.py
+    Mutant("params9-colours-of-another-roster-taken", "agent_worker/params.py",
+           "        if self.colours.shape != (self.theta.shape[1],):\n"
+           '            raise ValueError(f"{self.theta.shape[1]} agents but {self.colours.size} colours")\n', "",
+           SKIPPED, PARAMS),
+    Mutant("params9-tables-over-raw-observations-refused", "agent_worker/params.py",
+           "self.theta.shape[2] not in TABLE_ROWS", "self.theta.shape[2] != N_REDUCED_OBSERVATIONS", CONSTANT,
+           PARAMS),
+    Mutant("qlearning9-update-forgets-the-old-value", "agent_worker/qlearning.py",
+           "q + self.alpha * (self._rewards + self.gamma * bootstrap - q)",
+           "q + self.alpha * (self._rewards + self.gamma * bootstrap)", SKIPPED, LEARNERS),
+    Mutant("qlearning9-softmax-times-the-temperature", "agent_worker/qlearning.py",
+           "scale=1.0 / temperature)", "scale=temperature)", CONSTANT, LEARNERS),
+    # ------------------------------------------------------------ orchestrator: journal, runtime, stats, evaluation
+    Mutant("journal9-run-without-a-journal-fails-to-read", "orchestrator/journal.py",
+           "        if not self.path.is_file():\n            return []\n", "", SKIPPED, REPLAY),
+    Mutant("runtime9-batch-and-first-world-swapped", "orchestrator/runtime.py",
+           "world_seeds(seed, batch, first_world)", "world_seeds(seed, first_world, batch)", SWAPPED, TRAINING),
+    Mutant("stats9-large-df-expansion-a-power-short", "orchestrator/stats.py",
+           "sum(gk / df ** (k + 1) for k, gk in enumerate(g))", "sum(gk / df ** k for k, gk in enumerate(g))",
+           OFF_BY_ONE, STATS),
+    Mutant("evaluation9-every-agent-plays-the-first-agents-table", "orchestrator/evaluation.py",
+           "None if theta is None else theta[:, i])", "None if theta is None else theta[:, 0])", BY_POSITION,
+           EXPERIMENTS),
+    Mutant("tracking9-resumed-runs-first-rate-counted-from-tick-0", "orchestrator/tracking.py",
+           "self.clock = (max(after, 0), time.monotonic())", "self.clock = (0, time.monotonic())", CONSTANT,
+           TRACKING),
+    # ------------------------------------------------------------ the command line: cli, progress, checks, commands
+    Mutant("cli9-closed-pipe-exits-1", "orchestrator/cli.py",
+           "        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())\n        return 0\n",
+           "        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())\n        return EXIT_RUNTIME\n",
+           CONSTANT, CLI),
+    Mutant("progress9-terminal-and-log-periods-swapped", "orchestrator/progress.py",
+           "(1.0 if self.tty else 10.0)", "(10.0 if self.tty else 1.0)", SWAPPED, CLI),
+    Mutant("checks9-not-utf8-column-0-based", "orchestrator/checks.py",
+           "column = failure.start - (data.rfind(b\"\\n\", 0, failure.start) + 1) + 1",
+           "column = failure.start - (data.rfind(b\"\\n\", 0, failure.start) + 1)", OFF_BY_ONE, CLI),
+    Mutant("cli9-no-cubes-refused", "orchestrator/commands/common.py",
+           'group.add_argument("--cubes", type=int_in(0), default=2,',
+           'group.add_argument("--cubes", type=int_in(1), default=2,', OFF_BY_ONE, CLI),
+    Mutant("cli9-evaluate-quiet-ignored", "orchestrator/commands/evaluate.py",
+           'meter = Progress("evaluate", args.ticks, not args.quiet)', 'meter = Progress("evaluate", args.ticks)',
+           SKIPPED, CLI),
+    Mutant("cli9-step-rules-ignored", "orchestrator/commands/inspect.py",
+           "CubeWorld.from_map(read_map(args.map), [seed], rules_from(args))",
+           "CubeWorld.from_map(read_map(args.map), [seed])", SKIPPED, CLI),
+    Mutant("replay9-default-out-in-the-working-directory", "orchestrator/commands/replay.py",
+           'else run_dir / "replay.npz"', 'else Path("replay.npz")', CONSTANT, REPLAY),
+    # ------------------------------------------------------------ orchestrator: launch, api, configs, figures, sweep
+    Mutant("launch9-children-in-the-orchestrators-session", "orchestrator/launch.py",
+           "env=env, start_new_session=True)", "env=env, start_new_session=False)", CONSTANT, ZENOH_RUNTIME),
+    Mutant("api9-learned-in-counts-the-new-worlds", "orchestrator/api.py",
+           "sum(int(s) in learned for s in", "sum(int(s) not in learned for s in", SWAPPED, API),
+    Mutant("configs9-run-without-the-local-link-by-default", "orchestrator/configs.py",
+           "    local_link: bool = True\n", "    local_link: bool = False\n", CONSTANT, API),
+    Mutant("figures9-tune-figure-written-as-table2", "orchestrator/figures.py",
+           '    path = folder / "tune.png"\n', '    path = folder / "table2.png"\n', CONSTANT, EXPERIMENT_RUN),
+    Mutant("sweep9-merged-units-file-loses-its-header", "orchestrator/sweep.py",
+           'self.start()\n        with open(self.path, "a") as f:',
+           'self.start()\n        with open(self.path, "w") as f:', CONSTANT, SWEEP),
+)
+
 ROUNDS: dict[str, tuple[Mutant, ...]] = {"1": FIRST_ROUND, "2": SECOND_ROUND, "3": THIRD_ROUND,
                                         "4": FOURTH_ROUND, "5": FIFTH_ROUND, "6": SIXTH_ROUND, "7": SEVENTH_ROUND,
-                                        "8": EIGHTH_ROUND}
+                                        "8": EIGHTH_ROUND, "9": NINTH_ROUND}
 MUTANTS: tuple[Mutant, ...] = (FIRST_ROUND + SECOND_ROUND + THIRD_ROUND + FOURTH_ROUND + FIFTH_ROUND + SIXTH_ROUND
-                               + SEVENTH_ROUND + EIGHTH_ROUND)
+                               + SEVENTH_ROUND + EIGHTH_ROUND + NINTH_ROUND)
