@@ -109,6 +109,13 @@ def test_a_link_inbox_hands_over_a_new_links_first_frame_then_its_frames_in_orde
             other = inbox.add(mine, "link-test/agent/4")
             far.close()
             assert inbox.next(soon()) == (CLOSED, "link-test/agent/4") and other.closed
+
+            waited: list = []  # with nothing to hand over, `next` returns None once its due time is past
+            waiting = threading.Thread(target=lambda: waited.append(inbox.next(time.monotonic() + 0.2)), daemon=True)
+            started = time.monotonic()
+            waiting.start()
+            waiting.join(10)
+            assert waited == [None] and 0.2 <= time.monotonic() - started < 5
         finally:
             inbox.close()
             listener.close()

@@ -143,6 +143,37 @@ def test_a_link_is_taken_only_with_a_waiting_agents_token_and_junk_on_it_is_coun
     assert os.path.exists(path)
 
 
+def test_a_hand_made_linked_agent_gets_bare_ticks_that_begin_its_tries_and_a_late_answer_is_stale(procs, session,
+                                                                                                     endpoint):
+    """An agent written from protocol.md, section 6: joined, linked and made ready by hand, it reads
+    bare ticks off the socket (the first of each try of the free run, 50 ticks, says so) and
+    answers them, one of them with the tick before: refused as stale, that tick missed."""
+    start_world(procs, "bare", endpoint, "--batch", "2", "--free-run", "50")
+    watcher = Watcher(session, "bare")
+    watcher.wait_world()
+    answer = ask(session, watcher.keys.join, m.encode(m.JoinRequest(0, "mine", "by-hand", m.ANY_BATCH)), 10.0)
+    welcome = m.decode(answer, m.Welcome)
+    sock, reply = linked(welcome.link, frame(m.encode(m.LinkRequest(welcome.agent, welcome.token))))
+    token = session.liveliness().declare_token(watcher.keys.alive(welcome.agent))
+    try:
+        assert m.decode(reply, m.Done).result == {"agent": welcome.agent}
+        ticks = []
+        while len(ticks) < 120:
+            payload = sock.recv(struct.unpack("<I", sock.recv(4, socket.MSG_WAITALL))[0], socket.MSG_WAITALL)
+            tick, obs, reward, new_try = link_frames.read_ticks(payload, 2)
+            ticks.append((tick, new_try))
+            late = len(ticks) == 60
+            sock.sendall(frame(link_frames.actions_frame(tick - 1 if late else tick, np.zeros(2))))
+        first = ticks[0][0]
+        assert [t for t, new_try in ticks if new_try] == [t for t, _ in ticks if (t - first) % 50 == 0]
+        assert [t for t, _ in ticks] == list(range(first, first + 120))
+        status = watcher.control("status")
+        assert status["rejections"] == {"stale": 1} and status["missed"] >= 1  # (and those since it stopped)
+    finally:
+        token.undeclare()
+        sock.close()
+
+
 def test_a_linked_worker_whose_world_is_killed_says_the_world_is_gone(procs, session, endpoint):
     """The link closes at once; the world's token goes a moment later: the worker waits for it
     and ends as a worker whose world is gone (status 1: `igrl run` then has it stand by), not as
