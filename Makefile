@@ -70,6 +70,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_engine.py
 	$(BIN)/python bench/bench_lockstep.py
 	$(BIN)/python bench/bench_batched.py
+	$(BIN)/python bench/bench_link_floor.py
 	$(BIN)/python bench/bench_backends.py
 	$(BIN)/python bench/bench_flood.py
 	$(BIN)/python bench/bench_sweep.py

@@ -243,3 +243,13 @@ def test_a_string_field_takes_its_longest_length_and_refuses_one_more():
     assert m.decode(m.encode(m.Leave(3, "t" * 64)), m.Leave).token == "t" * 64
     with pytest.raises(m.ProtocolError, match="'token' must be a string of at most 64"):
         m.decode(m.encode(m.Leave(3, "t" * 65)), m.Leave)
+
+
+@pytest.mark.parametrize("colour", [-1, 2, True, "blue"])
+def test_a_join_of_a_colour_other_than_0_or_1_is_refused(colour):
+    """Colours on the wire are indices into ("yellow", "blue") (docs/protocol.md, section 5)."""
+    join = {"v": V, "type": "join", "colour": 1, "learner": "mine", "label": "", "batch": 0}
+    assert m.decode(msgpack.packb(join), m.JoinRequest).colour == 1
+    with pytest.raises(m.ProtocolError) as error:
+        m.decode(msgpack.packb({**join, "colour": colour}), m.JoinRequest)
+    assert error.value.kind == "field"
