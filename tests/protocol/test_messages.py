@@ -253,3 +253,19 @@ def test_a_join_of_a_colour_other_than_0_or_1_is_refused(colour):
     with pytest.raises(m.ProtocolError) as error:
         m.decode(msgpack.packb({**join, "colour": colour}), m.JoinRequest)
     assert error.value.kind == "field"
+
+
+def test_lists_shorter_than_their_shortest_are_refused():
+    """A table's shape has three numbers; a welcome names at least one world's seed."""
+    table = m.policy_bytes(np.zeros((1, 256, 4)))
+    assert m.decode(m.encode(m.PolicySet([1, 256, 4], table)), m.PolicySet).shape == [1, 256, 4]
+    for shape in ([256, 4], []):
+        with pytest.raises(m.ProtocolError) as error:
+            m.decode(msgpack.packb({"v": V, "type": "policy_set", "shape": shape, "params": table, "lineage": {}}),
+                     m.PolicySet)
+        assert error.value.kind == "field"
+    welcome = m.Welcome(0, 0, "t", "run", [7], 0, {}, bytes(32), "")
+    assert m.decode(m.encode(welcome), m.Welcome).world_seeds == [7]
+    with pytest.raises(m.ProtocolError) as error:
+        m.decode(m.encode(m.Welcome(0, 0, "t", "run", [], 0, {}, bytes(32), "")), m.Welcome)
+    assert error.value.kind == "field"
