@@ -190,6 +190,7 @@ def test_a_world_of_one_speaks_tick_and_action_and_a_batch_ticks_and_actions():
 @pytest.mark.parametrize("bad, says", [
     (m.Ticks(1, b"\0" * 4, b"\0" * 16, False), "holds 3 observations"),
     (m.Ticks(1, b"\0" * 6, b"\0" * 8, False), "holds 3 observations"),
+    (m.Ticks(1, b"\0" * 4, b"\0" * 24, False), "holds 3 observations"),  # the rewards right, not the obs
     (m.Ticks(1, np.array([0, 1024, 0], "<u2").tobytes(), b"\0" * 24, False), "over 1023"),
     (m.Ticks(1, None, np.array([0, np.nan, 0], "<f8").tobytes(), False), "non-finite"),
 ])

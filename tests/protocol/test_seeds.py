@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from protocol.draws import Stream
-from protocol.seeds import MAX_SEED, check_seed, world_seeds
+from protocol.seeds import MAX_SEED, check_seed, derived_seed, world_seeds
 
 
 def test_seeds_are_the_integers_of_64_bits():
@@ -17,6 +17,9 @@ def test_seeds_are_the_integers_of_64_bits():
     for bad in (-1, 2**64, True, 1.0, "1"):
         with pytest.raises(ValueError, match="0..2\\*\\*64-1"):
             check_seed(bad)
+        with pytest.raises(ValueError, match="0..2\\*\\*64-1"):  # an experiment's phases derive from it
+            derived_seed(bad, 1, 2)
+    assert derived_seed(MAX_SEED, 1, 2) != derived_seed(0, 1, 2)
 
 
 def test_the_draws_streams_are_the_numbers_docs_rules_md_gives():

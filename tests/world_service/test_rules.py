@@ -8,7 +8,7 @@ from tests.helpers import step_names, world_of
 from world_service.engine import CubeWorld
 from world_service.maps import parse_map, render_map
 from world_service.perception import perceive
-from world_service.rules import Rules, fits
+from world_service.rules import Rules, fits, parse_action
 
 SIX_BY_THREE = """
     ......
@@ -369,3 +369,11 @@ def test_a_map_of_another_size_than_the_world_is_refused_by_both_sides():
     for text, size in (("......\n.YybB.\n......\n......\n", "6x4"), (".......\n.YybB..\n.......\n", "7x3")):
         with pytest.raises(ValueError, match=f"map is {size}, the world 6x3"):
             world.load_map(parse_map(text))
+
+
+def test_an_action_is_named_by_its_letter_in_either_case_or_its_index():
+    """`igrl perceive --actions n,E,2`: the names of docs/rules.md, in either case, or 0..3."""
+    assert [parse_action(a) for a in ("N", "e", " s ", "w", "0", "3")] == [0, 1, 2, 3, 0, 3]
+    for bad in ("north", "4", "", "x"):
+        with pytest.raises(ValueError, match="expected one of N, E, S, W"):
+            parse_action(bad)
