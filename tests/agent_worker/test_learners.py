@@ -296,3 +296,22 @@ def test_qlearning_takes_gamma_below_1_only_and_bootstraps_from_each_worlds_own_
     learner.act(np.array([9, 9]), 1)  # the update: alpha * (r + gamma * max Q_b(9) - Q_b(5, a))
     after = learner.get_params()
     assert after[0, 5, actions[0]] == 0.0 and after[1, 5, actions[1]] == 0.5 * 0.5 * 4.0
+
+
+def test_qlearning_moves_q_toward_its_target_and_draws_from_softmax_of_q_over_the_temperature():
+    """docs/learner.md's Q-learning: Q(s, a) <- Q + alpha (r + gamma max Q(s') - Q), and
+    pi(s, .) = softmax(Q(s, .) / temperature)."""
+    worlds = 2000
+    q = np.zeros((worlds, 256, 4))
+    q[:, 5] = [1.0, 0.0, 0.0, 0.0]
+    q[:, 9] = [0.0, 2.0, 0.0, 0.0]
+    learner = make_learner(LearnerSpec("qlearning", {"alpha": 0.5, "gamma": 0.5, "temperature": 0.1}), worlds,
+                           np.arange(worlds, dtype=np.uint64), 0, q)
+    actions = learner.act(np.full(worlds, 5), 0)
+    # softmax([10, 0, 0, 0]): action 0 in all but about 3 in 22,000
+    assert (actions == 0).mean() > 0.99
+    learner.observe(np.ones(worlds))
+    learner.act(np.full(worlds, 9), 1)
+    after = learner.get_params()
+    took = actions == 0
+    assert np.array_equal(after[took, 5, 0], np.full(took.sum(), 1.0 + 0.5 * (1.0 + 0.5 * 2.0 - 1.0)))

@@ -80,6 +80,9 @@ def test_wrong_contents_are_named(tmp_path):
     np.savez(path, format="igrl-params", version=1, theta=np.full((1, 2, 256, 4), np.nan), colours=[0, 1], meta="{}")
     with pytest.raises(ParamsFileError, match="non-finite"):
         load(path)
+    np.savez(path, format="igrl-params", version=1, theta=np.zeros((1, 2, 256, 4)), colours=[0, 1, 0], meta="{}")
+    with pytest.raises(ParamsFileError, match="2 agents but 3 colours"):  # a colour per agent, no more, no less
+        load(path)
 
 
 def test_copies_to_a_larger_roster_go_by_colour_and_replica():
