@@ -122,3 +122,8 @@ def test_the_replay_plays_a_hand_agent_to_its_last_tick_acted_then_lets_it_stand
     assert len(set(cells[:18])) > 1  # it did move while it acted (uniform policy, 18 ticks)
     assert list(runtime.agents) == [0]
     runtime.close()
+
+
+def test_a_run_folder_without_a_journal_has_no_changes_by_hand(tmp_path):
+    """A run no agent joined by hand and no death rewound may have written no journal at all."""
+    assert Journal(tmp_path / "journal.jsonl").read() == [] and hand_changes(tmp_path) == []
