@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 from dataclasses import replace
+from types import SimpleNamespace
 
 import pytest
 
@@ -132,3 +133,19 @@ def test_a_curve_file_named_png_is_refused(tmp_path):
                 tmp_path / "curve.png", check=False)
     assert proc.returncode == 2 and proc.stderr.startswith(f"igrl train: error: --curve-out {tmp_path / 'curve.png'}:")
     assert str(IGRL)  # the subprocesses above ran the installed igrl
+
+
+def test_a_resumed_runs_first_rate_counts_the_ticks_it_played_itself(tmp_path, monkeypatch):
+    """ticks_per_second of a run resumed at tick 5,000: (ticks since the resume) / (seconds since)."""
+    pytest.importorskip("tensorboardX")
+    from orchestrator import tracking
+    from orchestrator.stats import Interval
+    from orchestrator.training import Curve
+
+    clock = iter([100.0, 102.0])  # the module's clock only (tensorboardX's threads keep the real one)
+    monkeypatch.setattr(tracking, "time", SimpleNamespace(monotonic=lambda: next(clock)))
+    written = tracking.Scalars(tmp_path / "tb", after=5000)
+    curve = Curve(window=1000, batch=2, ticks=[5000, 6000], efficiency=[Interval(10.0, None, None, 2)] * 2)
+    written.follow(6000, curve, agents=2)
+    written.close()
+    assert scalars(tmp_path / "tb")["ticks_per_second"] == [(6000, pytest.approx(500.0))]
