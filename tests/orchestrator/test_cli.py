@@ -141,12 +141,13 @@ def test_evaluate_refuses_a_bad_parameter_file(tmp_path):
 
 
 def test_output_cut_short_by_its_reader_ends_quietly(tmp_path):
-    """`igrl perceive MAP --json | head`: no 'Broken pipe' error when the reader stops early."""
+    """`igrl perceive MAP --json | head`: no 'Broken pipe' error when the reader stops early, and
+    status 0 (docs/cli.md: the reader chose to stop, nothing failed)."""
     crowded = tmp_path / "crowded.txt"
     crowded.write_text("\n".join("YB" * 40 for _ in range(80)) + "\n")  # 6,400 agents: a long JSON
     command = f"{Path(sys.executable).with_name('igrl')} perceive {crowded} --json | head -c 100"
-    done = subprocess.run(command, shell=True, capture_output=True, text=True, timeout=120)
-    assert len(done.stdout) == 100 and done.stderr == "", done.stderr
+    done = subprocess.run(["bash", "-o", "pipefail", "-c", command], capture_output=True, text=True, timeout=120)
+    assert len(done.stdout) == 100 and done.stderr == "" and done.returncode == 0, done.stderr
 
 
 def test_seeds_are_lists_and_ranges_with_both_ends():
