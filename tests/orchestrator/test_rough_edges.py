@@ -257,3 +257,21 @@ def test_provenance_names_the_commit_and_says_dirty_when_tracked_files_differ(tm
     assert commit() == git("rev-parse", "--short", "HEAD")
     (tmp_path / "tracked.txt").write_text("two\n")
     assert commit() == git("rev-parse", "--short", "HEAD") + "-dirty"
+
+
+def test_igrl_evaluate_shows_its_progress_unless_quiet(monkeypatch):
+    """`igrl evaluate --quiet` prints no progress line, as every command with the option."""
+    from orchestrator import cli
+    from orchestrator.commands import evaluate
+
+    made = []
+
+    class Recorded(Progress):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            made.append(self.enabled)
+
+    monkeypatch.setattr(evaluate, "Progress", Recorded)
+    job = ["evaluate", "--random", "--size", "6", "--series", "1", "--ticks", "10", "--json"]
+    assert cli.main(job) == 0 and cli.main([*job, "--quiet"]) == 0
+    assert made == [True, False]
