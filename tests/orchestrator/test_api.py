@@ -134,6 +134,10 @@ def test_evaluate_takes_tables_in_memory_as_their_file(tmp_path):
     from_file = api.evaluate(api.EvaluateConfig(params=tmp_path / "new" / "p.npz", **config))
     assert in_memory.efficiency == from_file.efficiency and in_memory.policy == "tables"
     assert from_file.policy == str(tmp_path / "new" / "p.npz")
+    # docs/api.md: `learned_in` counts the series that play a world the tables learned in (worlds 0
+    # and 1 of seed 0 here); the default seed plays none of them
+    assert in_memory.learned_in == 0
+    assert api.evaluate(api.EvaluateConfig(params=trained.tables, **{**config, "series": 3}, seed=0)).learned_in == 2
 
 
 @pytest.mark.parametrize("config, message", [

@@ -35,6 +35,12 @@ def test_step_prints_the_map_after_the_tick_and_the_rewards(one_push):
     assert out in ([".Y....", ".ybB..", "......", "rewards: 0 0"], ["Y.....", ".ybB..", "......", "rewards: 0 0"])
 
 
+def test_step_plays_the_rules_it_is_given(one_push):
+    """`igrl step --fusion-reward 2`: the rules' options of docs/rules.md hold in a step too."""
+    out = igrl("step", one_push, "--actions", "E,W", "--seed", 1, "--fusion-reward", 2).stdout.splitlines()
+    assert out[3] == "rewards: 2 2"
+
+
 def test_step_is_deterministic_for_a_seed(tmp_path, capsys):
     from orchestrator.cli import main
 
