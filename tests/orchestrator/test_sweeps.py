@@ -76,6 +76,9 @@ def test_shares_merged_equal_one_run(one_process, tmp_path):
     assert merged["merged_from"] == [str(s) for s in shares] and merged["figures"]
     for name in ("summary.txt", "results.csv", "command.txt", "seeds.json", "curriculum.toml", "table2.png"):
         assert (tmp_path / "merged" / name).stat().st_size > 0, name
+    joined = (tmp_path / "merged" / "units.jsonl").read_text().splitlines()  # a units file of its own: the
+    shared = [(s / "units.jsonl").read_text().splitlines() for s in shares]  # header, then every unit
+    assert json.loads(joined[0])["experiment"] == "table2" and len(joined) == 1 + sum(len(u) - 1 for u in shared)
     written = (tmp_path / "merged" / "results.json").read_bytes()
     over = igrl("experiment", "merge", *shares, "--out", tmp_path / "merged", check=False)  # finished results there
     assert over.returncode == 2 and "holds the results of an earlier run" in over.stderr
