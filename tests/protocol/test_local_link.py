@@ -71,9 +71,15 @@ def test_a_send_to_an_end_that_reads_nothing_gives_up_after_the_send_timeout_and
     ours, theirs = socket.socketpair()
     link = local_link.Link(ours, send_timeout=0.2)
     started = time.monotonic()
-    while not link.mute and time.monotonic() - started < 30:
-        link.put(bytes(60_000))
-    assert link.mute and time.monotonic() - started < 10
+
+    def fill() -> None:
+        while not link.mute and time.monotonic() - started < 30:
+            link.put(bytes(60_000))
+
+    sending = threading.Thread(target=fill, daemon=True)  # without the timeout a send blocks for good:
+    sending.start()  # the test fails instead of hanging
+    sending.join(15)
+    assert not sending.is_alive() and link.mute and time.monotonic() - started < 10
     assert not link.closed
     theirs.close()
     ours.close()
