@@ -85,3 +85,14 @@ def test_a_malformed_actions_frame_is_a_field_error(frame, batch):
     with pytest.raises(m.ProtocolError) as error:
         link_frames.read_actions(bytes(frame), batch)
     assert error.value.kind == "field"
+
+
+def test_the_protocol_pages_bare_frame_vectors_are_these():
+    """docs/protocol.md, section 6, "Bare frames": the test vectors a client checks itself against."""
+    from pathlib import Path
+
+    page = " ".join((Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text().split())
+    ticks = " ".join(f"`{TICKS_VECTOR[i:i + 16]}`" for i in range(0, len(TICKS_VECTOR), 16))
+    ack = " ".join(f"`{ACK_VECTOR[i:i + 16]}`" for i in range(0, len(ACK_VECTOR), 16))
+    assert f"observations 12 and 1023 (B = 2) is {ticks};" in page
+    assert f"reward-only tick 7 is {ack}." in page
