@@ -11,7 +11,8 @@ a bare frame is told apart by its first byte, which never starts a msgpack map.
     actions: kind 2, has actions (0/1), 6 bytes (zeros, ignored), tick (int64), then actions uint8[B] if it
              has them (an acknowledgement of a reward-only tick has none)
 
-All little-endian.  The receiver checks sizes and ranges; what fails is a ProtocolError ("field").
+All little-endian.  The receiver checks sizes and ranges, the arrays with the checks of the `ticks` and
+`actions` messages (messages.tick_arrays, world_actions); what fails is a ProtocolError ("field").
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import struct
 
 import numpy as np
 
-from .messages import ProtocolError
+from .messages import ProtocolError, tick_arrays, world_actions
 
 TICKS, ACTIONS = 1, 2
 _TICKS_HEADER = struct.Struct("<BBB5xq")
@@ -46,18 +47,13 @@ def read_ticks(payload: bytes, batch: int) -> tuple[int, np.ndarray | None, np.n
     if len(payload) < HEADER_BYTES or payload[0] != TICKS:
         raise ProtocolError("field", "a bare frame from the world is a ticks frame (kind 1)")
     _, new_try, has_obs, tick = _TICKS_HEADER.unpack_from(payload)
-    if len(payload) != HEADER_BYTES + (10 if has_obs else 8) * batch or new_try > 1 or has_obs > 1 or tick < 0:
+    body = memoryview(payload)[HEADER_BYTES:]
+    reward, obs = body[:8 * batch], body[8 * batch:]
+    if new_try > 1 or has_obs > 1 or tick < 0 or (not has_obs and len(obs)):
         raise ProtocolError("field", f"a ticks frame of this world holds {batch} rewards (float64) and, unless "
                             f"reward-only, {batch} observations (uint16); got {len(payload)} bytes")
-    reward = np.frombuffer(payload, dtype="<f8", count=batch, offset=HEADER_BYTES)
-    if not np.isfinite(reward).all():
-        raise ProtocolError("field", "a ticks frame holds a non-finite reward")
-    if not has_obs:
-        return tick, None, reward, bool(new_try)
-    obs = np.frombuffer(payload, dtype="<u2", offset=HEADER_BYTES + 8 * batch).astype(np.int64)
-    if obs.max() > 1023:
-        raise ProtocolError("field", "a ticks frame holds an observation over 1023")
-    return tick, obs, reward, bool(new_try)
+    observations, rewards = tick_arrays(obs if has_obs else None, reward, batch)
+    return tick, observations, rewards, bool(new_try)
 
 
 def actions_frame(tick: int, actions: np.ndarray | None) -> bytes:
@@ -71,12 +67,8 @@ def read_actions(payload: bytes, batch: int) -> tuple[int, np.ndarray | None]:
     if len(payload) < HEADER_BYTES or payload[0] != ACTIONS:
         raise ProtocolError("field", "a bare frame from an agent is an actions frame (kind 2)")
     _, has_actions, tick = _ACTIONS_HEADER.unpack_from(payload)
-    if len(payload) != HEADER_BYTES + (batch if has_actions else 0) or has_actions > 1 or tick < 0:
+    body = memoryview(payload)[HEADER_BYTES:]
+    if has_actions > 1 or tick < 0 or (not has_actions and len(body)):
         raise ProtocolError("field", f"an actions frame of this world holds {batch} actions (uint8) or none; "
                             f"got {len(payload)} bytes")
-    if not has_actions:
-        return tick, None
-    actions = np.frombuffer(payload, dtype=np.uint8, offset=HEADER_BYTES)
-    if actions.max() > 3:
-        raise ProtocolError("field", "an actions frame holds an action over 3")
-    return tick, actions.astype(np.int64)
+    return tick, world_actions(body, batch) if has_actions else None

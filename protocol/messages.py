@@ -274,18 +274,25 @@ class Ticks(Message):
 
     def arrays(self, batch: int) -> tuple[np.ndarray | None, np.ndarray]:
         """(obs as int64 or None, rewards as float64), each of `batch` worlds, or ProtocolError."""
-        if len(self.reward) != 8 * batch or (self.obs is not None and len(self.obs) != 2 * batch):
-            raise ProtocolError("field", f"a ticks message of this world holds {batch} observations (uint16) and "
-                                f"{batch} rewards (float64)")
-        reward = np.frombuffer(self.reward, dtype="<f8")
-        if not np.isfinite(reward).all():
-            raise ProtocolError("field", "'reward' holds a non-finite number")
-        if self.obs is None:
-            return None, reward
-        obs = np.frombuffer(self.obs, dtype="<u2").astype(np.int64)
-        if obs.max() > 1023:
-            raise ProtocolError("field", "'obs' holds an observation over 1023")
-        return obs, reward
+        return tick_arrays(self.obs, self.reward, batch)
+
+
+def tick_arrays(obs: bytes | None, reward: bytes, batch: int) -> tuple[np.ndarray | None, np.ndarray]:
+    """The packed observations (uint16, or None) and rewards (float64) of an agent's tick of `batch`
+    worlds as (int64 or None, float64) arrays, or ProtocolError ("field"): of a `ticks` message,
+    or of a local link's bare ticks frame (protocol.link_frames)."""
+    if len(reward) != 8 * batch or (obs is not None and len(obs) != 2 * batch):
+        raise ProtocolError("field", f"a ticks message of this world holds {batch} observations (uint16) and "
+                            f"{batch} rewards (float64)")
+    rewards = np.frombuffer(reward, dtype="<f8")
+    if not np.isfinite(rewards).all():
+        raise ProtocolError("field", "'reward' holds a non-finite number")
+    if obs is None:
+        return None, rewards
+    observations = np.frombuffer(obs, dtype="<u2").astype(np.int64)
+    if observations.max() > 1023:
+        raise ProtocolError("field", "'obs' holds an observation over 1023")
+    return observations, rewards
 
 
 @dataclass(slots=True)
@@ -323,11 +330,15 @@ def actions_of(message: Action | Actions, batch: int) -> np.ndarray | None:
     """The world actions of an answer, (batch,) int64, or None for an acknowledgement."""
     if type(message) is Action:
         return None if message.action is None else np.array([message.action], dtype=np.int64)
-    if message.actions is None:
-        return None
-    if len(message.actions) != batch:
-        raise ProtocolError("field", f"'actions' must hold {batch} actions (uint8), got {len(message.actions)} bytes")
-    actions = np.frombuffer(message.actions, dtype=np.uint8)
+    return None if message.actions is None else world_actions(message.actions, batch)
+
+
+def world_actions(packed: bytes, batch: int) -> np.ndarray:
+    """An agent's packed actions (uint8) in `batch` worlds as (batch,) int64, or ProtocolError
+    ("field"): of an `actions` message, or of a local link's bare actions frame."""
+    if len(packed) != batch:
+        raise ProtocolError("field", f"'actions' must hold {batch} actions (uint8), got {len(packed)} bytes")
+    actions = np.frombuffer(packed, dtype=np.uint8)
     if actions.max() > 3:
         raise ProtocolError("field", "'actions' holds an action over 3")
     return actions.astype(np.int64)
