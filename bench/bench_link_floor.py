@@ -8,8 +8,7 @@ act on the other: each world's trajectory stays its own).
 
 Rounds alternate the two; ticks per second, the median and every round.  What the process runtime
 could reach with its own layers as thin as these, and what the halves would add to it
-(docs/performance.md).  Frames as on the local link (protocol/link_frames.py), each preceded by
-its length.
+(docs/performance.md).  Frames as on the local link (protocol/link_frames.py, framed by protocol/local_link.py).
 """
 
 from __future__ import annotations
@@ -17,7 +16,6 @@ from __future__ import annotations
 import argparse
 import socket
 import statistics
-import struct
 import subprocess
 import sys
 import tempfile
@@ -33,23 +31,22 @@ from agent_worker import params  # noqa: E402
 from agent_worker.registry import make_learner  # noqa: E402
 from agent_worker.step import AgentStep  # noqa: E402
 from orchestrator.training import DEFAULT_LEARNER  # noqa: E402
-from protocol import link_frames  # noqa: E402
+from protocol import link_frames, local_link  # noqa: E402
 from protocol.seeds import world_seeds  # noqa: E402
 from world_service.engine import CubeWorld  # noqa: E402
 from world_service.lockstep import Lockstep  # noqa: E402
 from world_service.rules import Rules, alternating_colours  # noqa: E402
 
-LENGTH = struct.Struct("<I")
 SEED, TRY_TICKS, STOP = 1, 100, -1
 
 
 def receive(sock: socket.socket) -> bytes:
-    (size,) = LENGTH.unpack(sock.recv(LENGTH.size, socket.MSG_WAITALL))
+    (size,) = local_link.HEADER.unpack(sock.recv(local_link.HEADER.size, socket.MSG_WAITALL))
     return sock.recv(size, socket.MSG_WAITALL)
 
 
 def send(sock: socket.socket, payload: bytes) -> None:
-    sock.sendall(LENGTH.pack(len(payload)) + payload)
+    sock.sendall(local_link.frame(payload))
 
 
 def worker(fd: int, agent: int, agents: int, batch: int, parts: int, tables: str) -> None:
