@@ -263,9 +263,10 @@ FIRST_ROUND: tuple[Mutant, ...] = (
            "if len(payload) >= limit:", OFF_BY_ONE, (MESSAGES,)),
     Mutant("messages-fixmap-of-15-refused", "protocol/messages.py", "range(0x80, 0x90)", "range(0x80, 0x8F)",
            OFF_BY_ONE, (MESSAGES,)),
-    Mutant("messages-long-actions-taken", "protocol/messages.py", "if len(message.actions) != batch:",
-           "if len(message.actions) < batch:", SKIPPED, (REJECTIONS,)),
-    Mutant("messages-observation-1024", "protocol/messages.py", "if obs.max() > 1023:", "if obs.max() > 1024:",
+    Mutant("messages-long-actions-taken", "protocol/messages.py", "if len(packed) != batch:",
+           "if len(packed) < batch:", SKIPPED, (REJECTIONS,)),
+    Mutant("messages-observation-1024", "protocol/messages.py", "if observations.max() > 1023:",
+           "if observations.max() > 1024:",
            OFF_BY_ONE, (MESSAGES,)),
     Mutant("seeds-first-world-ignored", "protocol/seeds.py", "np.arange(first, first + batch, dtype=np.uint64)",
            "np.arange(batch, dtype=np.uint64)", SKIPPED, ("tests/orchestrator/test_reproducibility.py",
@@ -453,7 +454,7 @@ SECOND_ROUND: tuple[Mutant, ...] = (
            "world_seeds(config.seed, config.series))", "world_seeds(config.seed, 1))", CONSTANT, API),
     # ------------------------------------------------------------ protocol: messages, session, seeds, draws
     Mutant("messages2-non-finite-reward-taken", "protocol/messages.py",
-           "        if not np.isfinite(reward).all():\n            raise ProtocolError(\"field\", \"'reward' holds a "
+           "    if not np.isfinite(rewards).all():\n        raise ProtocolError(\"field\", \"'reward' holds a "
            "non-finite number\")\n", "", SKIPPED, PROTOCOL),
     Mutant("messages2-unknown-control-op-taken", "protocol/messages.py",
            "        if op not in CONTROL_OPS:\n            raise ProtocolError(\"field\", f\"unknown control op "
@@ -1512,11 +1513,11 @@ LINK_FRAMES = PROTOCOL + ("tests/protocol/test_link_frames.py",)
 NINTH_ROUND: tuple[Mutant, ...] = (
     # ------------------------------------------------------------ protocol/link_frames.py (the bare frames)
     Mutant("frames9-negative-tick-taken", "protocol/link_frames.py",
-           "or new_try > 1 or has_obs > 1 or tick < 0:", "or new_try > 1 or has_obs > 1:", SKIPPED, LINK_FRAMES),
+           "if new_try > 1 or has_obs > 1 or tick < 0 or", "if new_try > 1 or has_obs > 1 or", SKIPPED, LINK_FRAMES),
     Mutant("frames9-new-try-and-has-obs-flags-swapped", "protocol/link_frames.py",
            "_TICKS_HEADER.pack(TICKS, new_try, obs is not None, tick)",
            "_TICKS_HEADER.pack(TICKS, obs is not None, new_try, tick)", SWAPPED, LINK_FRAMES),
-    Mutant("frames9-action-4-taken", "protocol/link_frames.py",
+    Mutant("frames9-action-4-taken", "protocol/messages.py",  # the check the bare frames share with `actions`
            "if actions.max() > 3:", "if actions.max() > 4:", OFF_BY_ONE, LINK_FRAMES),
     # ------------------------------------------------------------ protocol/local_link.py, inbox.py (LinkInbox)
     Mutant("link9-send-timeout-set-as-a-receive-timeout", "protocol/local_link.py",
@@ -1556,8 +1557,8 @@ NINTH_ROUND: tuple[Mutant, ...] = (
     Mutant("messages9-list-shorter-than-its-shortest-taken", "protocol/messages.py",
            "not shortest <= len(value) <= longest", "not len(value) <= longest", SKIPPED, PROTOCOL),
     Mutant("messages9-ticks-with-too-few-observations-taken", "protocol/messages.py",
-           "if len(self.reward) != 8 * batch or (self.obs is not None and len(self.obs) != 2 * batch):",
-           "if len(self.reward) != 8 * batch:", SKIPPED, PROTOCOL),
+           "if len(reward) != 8 * batch or (obs is not None and len(obs) != 2 * batch):",
+           "if len(reward) != 8 * batch:", SKIPPED, PROTOCOL),
     Mutant("keys9-agent-chunk-not-a-number-parsed", "protocol/keys.py",
            "return int(chunk) if chunk.isdigit() and len(chunk) <= 9 else None",
            "return int(chunk) if len(chunk) <= 9 else None", SKIPPED, PROTOCOL),
